@@ -1,0 +1,45 @@
+"""Write one benchmark's section of ``benchmarks/RESULTS.md`` without touching the others."""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["RESULTS_PATH", "machine_line", "write_section"]
+
+RESULTS_PATH = Path(__file__).with_name("RESULTS.md")
+_HEADER = (
+    "# Benchmark results\n\n"
+    "Each section is rewritten by the script named in it; figures are measured on the machine "
+    "named in the section, never edited by hand.\n"
+)
+
+
+def machine_line() -> str:
+    """One line naming the machine, interpreter and date of a measurement."""
+    return (
+        f"{platform.node() or 'machine'} · {os.cpu_count()} cores · "
+        f"Python {platform.python_version()} · {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+    )
+
+
+def write_section(name: str, markdown: str, path: Path = RESULTS_PATH) -> None:
+    """Replace (or append) the section ``name`` of the results file, atomically.
+
+    Args:
+        name: Section key, e.g. ``"gp"``; the section sits between HTML comment markers.
+        markdown: Body of the section, starting with its own ``##`` heading.
+        path: Results file.
+    """
+    begin, end = f"<!-- begin {name} -->", f"<!-- end {name} -->"
+    block = f"{begin}\n{markdown.strip()}\n{end}"
+    text = path.read_text() if path.exists() else _HEADER
+    pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
+    text = pattern.sub(lambda _: block, text) if pattern.search(text) else f"{text.rstrip()}\n\n{block}\n"
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as tmp:
+        tmp.write(text)
+    os.replace(tmp.name, path)

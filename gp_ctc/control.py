@@ -1,0 +1,99 @@
+"""Computed-torque control: feedback linearisation with a PD outer loop and an optional residual."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModel
+
+__all__ = ["ComputedTorque", "ResidualModel", "default_gains"]
+
+
+class ResidualModel(Protocol):
+    """What the controller needs from a learned torque residual Δu = u_real − u_nominal."""
+
+    def predict_step(
+        self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and std [N m], each shape (nv,), at state (q, q̇) and commanded acceleration v."""
+        ...
+
+
+def _gain(name: str, value, nv: int) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (nv,)).copy()
+    if not (np.isfinite(arr).all() and (arr >= 0).all()):
+        raise ValueError(f"{name} must be finite and non-negative per joint, got {arr}")
+    return arr
+
+
+def default_gains(nv: int, natural_frequency: float = 31.6, damping: float = 1.58):
+    """Per-joint (Kp, Kd) giving each decoupled error e'' + Kd e' + Kp e = 0 the same poles.
+
+    The defaults reproduce the seed's Table 3 (Kp = 1000, Kd = 100): ω = √1000 rad/s and
+    ζ = 100 / (2√1000) ≈ 1.58. Because computed torque decouples the joints through M(q), the
+    same ω and ζ suit every joint of any arm.
+    """
+    kp = np.full(nv, natural_frequency**2)
+    kd = np.full(nv, 2.0 * damping * natural_frequency)
+    return kp, kd
+
+
+class ComputedTorque:
+    """u = M(q) (q̈_d + Kp e + Kd ė) + c(q, q̇) + g(q) [+ residual mean], e = q_d − q.
+
+    The model terms come from ``model`` (the nominal arm); M v + c + g is one RNEA call at
+    (q, q̇, v). With a residual model its mean at (q, q̇, v) is added and its std kept in
+    ``last_std``.
+
+    Args:
+        model: The controller's (nominal) dynamics model.
+        kp: Proportional gains [1/s^2], scalar or shape (nv,).
+        kd: Derivative gains [1/s], scalar or shape (nv,).
+        residual: Learned torque residual, or None.
+    """
+
+    def __init__(
+        self, model: RobotModel, kp=1000.0, kd=100.0, residual: ResidualModel | None = None
+    ) -> None:
+        self.model = model
+        self.kp = _gain("kp", kp, model.nv)
+        self.kd = _gain("kd", kd, model.nv)
+        self.residual = residual
+        self.last_std = np.zeros(model.nv)
+        self.last_v = np.zeros(model.nv)
+        self._pin_model, self._pin_data = model.model, model.data
+
+    def __call__(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        q_des: np.ndarray,
+        dq_des: np.ndarray,
+        ddq_des: np.ndarray,
+    ) -> np.ndarray:
+        """Torque command [N m], shape (nv,), for the measured state and the desired motion.
+
+        Hot path: no shape checks (the simulator guarantees shapes); use :meth:`command` for
+        checked calls.
+        """
+        v = ddq_des + self.kp * (q_des - q) + self.kd * (dq_des - dq)
+        u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
+        self.last_v = v
+        if self.residual is not None:
+            mean, self.last_std = self.residual.predict_step(q, dq, v)
+            u = u + mean
+        return u
+
+    def command(self, q, dq, q_des, dq_des, ddq_des) -> np.ndarray:
+        """Checked version of ``__call__``: every argument must have shape (nv,)."""
+        nv = self.model.nv
+        args = {"q": q, "dq": dq, "q_des": q_des, "dq_des": dq_des, "ddq_des": ddq_des}
+        for name, value in args.items():
+            arr = np.asarray(value, dtype=np.float64)
+            if arr.shape != (nv,) or not np.isfinite(arr).all():
+                raise ValueError(f"{name} must be a finite array of shape ({nv},), got {arr.shape}")
+            args[name] = arr
+        return self(**args)

@@ -1,0 +1,221 @@
+"""Closed-loop simulation: a controller at a fixed rate with zero-order hold, the plant by RK4."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModel
+from .trajectory import Trajectory
+
+__all__ = ["DivergenceError", "Rollout", "simulate", "tracking_metrics"]
+
+ROLLOUT_FORMAT = 1
+_CHECK_EVERY = 100  # steps between divergence checks
+_BLOW_UP = 1e6  # |q| or |q̇| beyond this counts as divergence
+
+
+class DivergenceError(RuntimeError):
+    """The simulated state became non-finite or blew up."""
+
+
+@dataclass
+class Rollout:
+    """One closed-loop run, sampled at the control instants t_k = k·dt, k = 0..N.
+
+    Attributes:
+        t: Times [s], shape (N+1,).
+        q, dq, ddq: Measured positions [rad], velocities [rad/s], accelerations [rad/s^2]
+            (the plant's acceleration under the held torque), each (N+1, nv).
+        u: Applied torques [N m], (N+1, nv); the last one is computed but not applied.
+        q_des, dq_des, ddq_des: Desired motion, each (N+1, nv).
+        step_ns: Controller time per step [ns], shape (N+1,).
+        gp_std: Std of the learned residual torque at each step [N m], (N+1, nv), or None.
+        meta: Free-form description (robot, scenario, ...), JSON-serialisable.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    u: np.ndarray
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    ddq_des: np.ndarray
+    step_ns: np.ndarray
+    gp_std: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error e = q_des − q [rad], shape (N+1, nv)."""
+        return self.q_des - self.q
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return float(self.t[1] - self.t[0]) if self.t.shape[0] > 1 else 0.0
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the rollout to a compressed ``.npz`` (atomically, no pickle)."""
+        path = Path(path)
+        arrays = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name != "meta" and getattr(self, f.name) is not None
+        }
+        arrays["meta_json"] = np.array(json.dumps(self.meta))
+        arrays["format_version"] = np.array(ROLLOUT_FORMAT)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz.tmp", delete=False) as tmp:
+            np.savez_compressed(tmp, **arrays)
+        os.replace(tmp.name, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Rollout:
+        """Read a rollout written by :meth:`save`; errors name the file and the field."""
+        path = Path(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: not a rollout file: {exc}") from exc
+        with data:
+            version = int(data["format_version"]) if "format_version" in data else None
+            if version != ROLLOUT_FORMAT:
+                raise ValueError(f"{path}: rollout format {version}, expected {ROLLOUT_FORMAT}")
+            kwargs = {}
+            for f in fields(cls):
+                if f.name == "meta":
+                    kwargs["meta"] = json.loads(str(data["meta_json"]))
+                elif f.name in data:
+                    kwargs[f.name] = data[f.name]
+                elif f.name != "gp_std":
+                    raise ValueError(f"{path}: rollout file lacks field '{f.name}'")
+        return cls(**kwargs)
+
+
+def simulate(
+    plant: RobotModel,
+    controller: Callable[..., np.ndarray],
+    trajectory: Trajectory,
+    duration: float | None = None,
+    dt: float = 1e-3,
+    substeps: int = 1,
+    q0: np.ndarray | None = None,
+    dq0: np.ndarray | None = None,
+    on_step: Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None] | None = None,
+) -> Rollout:
+    """Run a controller on a plant in closed loop.
+
+    At each control instant t_k the controller reads the state and the desired motion and
+    returns a torque, held constant (zero-order hold) while the plant is integrated over
+    [t_k, t_k + dt] by ``substeps`` fixed RK4 steps, each with four ABA calls.
+
+    Args:
+        plant: The arm that moves ("real" model).
+        controller: ``controller(q, dq, q_des, dq_des, ddq_des) -> u``, arrays of shape (nv,);
+            if it has ``last_std`` (a residual's std) it is recorded.
+        trajectory: Desired motion; held at its end after its duration.
+        duration: Simulated time [s]; the trajectory's duration if None.
+        dt: Control period [s].
+        substeps: RK4 steps per control period.
+        q0, dq0: Initial state; the trajectory's start (at rest) if None.
+        on_step: Called as ``on_step(k, q, dq, ddq, u)`` after each control step with the
+            measured state (e.g. to learn online); None for nothing.
+
+    Returns:
+        The Rollout, N + 1 = round(duration / dt) + 1 samples including both ends.
+
+    Raises:
+        DivergenceError: when the state becomes non-finite or blows up, naming the step.
+    """
+    duration = trajectory.duration if duration is None else float(duration)
+    if not (dt > 0 and duration > 0 and substeps >= 1):
+        raise ValueError(f"need dt > 0, duration > 0, substeps >= 1; got {dt}, {duration}, {substeps}")
+    if trajectory.nv != plant.nv:
+        raise ValueError(f"trajectory has {trajectory.nv} joints, plant '{plant.name}' {plant.nv}")
+    n = int(round(duration / dt))
+    t = np.arange(n + 1) * dt
+    q_des, dq_des, ddq_des = trajectory.sample(t)
+    nv = plant.nv
+    Q, DQ, DDQ, U = (np.empty((n + 1, nv)) for _ in range(4))
+    step_ns = np.empty(n + 1, dtype=np.int64)
+    has_std = hasattr(controller, "last_std") and getattr(controller, "residual", 1) is not None
+    std = np.zeros((n + 1, nv)) if has_std else None
+    q = q_des[0].copy() if q0 is None else np.array(q0, dtype=np.float64)
+    v = np.zeros(nv) if dq0 is None else np.array(dq0, dtype=np.float64)
+    model, data = plant.model, plant.data
+    h = dt / substeps
+    clock = time.perf_counter_ns
+    for k in range(n + 1):
+        Q[k], DQ[k] = q, v
+        t0 = clock()
+        u = controller(q, v, q_des[k], dq_des[k], ddq_des[k])
+        step_ns[k] = clock() - t0
+        U[k] = u
+        if std is not None:
+            std[k] = controller.last_std  # type: ignore[attr-defined]
+        a = pin.aba(model, data, q, v, u)
+        DDQ[k] = a
+        if on_step is not None:
+            on_step(k, q, v, a, u)
+        if k == n:
+            break
+        for s in range(substeps):
+            q, v = _rk4(model, data, q, v, u, h, a if s == 0 else None)
+        if k % _CHECK_EVERY == 0 or k == n - 1:
+            _check_finite(q, v, k, t, Q[: k + 1], DQ[: k + 1])
+    return Rollout(t, Q, DQ, DDQ, U, q_des, dq_des, ddq_des, step_ns, std, meta={"dt": dt})
+
+
+def _rk4(model, data, q, v, u, h, a1=None):
+    """One RK4 step of q̈ = ABA(q, q̇, u) for revolute/prismatic joints (q ∈ R^nv)."""
+    if a1 is None:
+        a1 = pin.aba(model, data, q, v, u)
+    hh = 0.5 * h
+    v2 = v + hh * a1
+    a2 = pin.aba(model, data, q + hh * v, v2, u)
+    v3 = v + hh * a2
+    a3 = pin.aba(model, data, q + hh * v2, v3, u)
+    v4 = v + h * a3
+    a4 = pin.aba(model, data, q + h * v3, v4, u)
+    h6 = h / 6.0
+    return q + h6 * (v + 2.0 * (v2 + v3) + v4), v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+
+
+def _check_finite(q, v, k: int, t: np.ndarray, past_q: np.ndarray, past_dq: np.ndarray) -> None:
+    """Raise DivergenceError naming the first bad step if the state is non-finite or huge."""
+    if not (np.isfinite(q).all() and np.isfinite(v).all()):
+        bad = "non-finite"
+    elif max(np.abs(q).max(), np.abs(v).max()) > _BLOW_UP:
+        bad = "blown-up"
+    else:
+        return
+    ok = np.isfinite(past_q).all(1) & np.isfinite(past_dq).all(1)
+    ok &= (np.abs(past_q).max(1) <= _BLOW_UP) & (np.abs(past_dq).max(1) <= _BLOW_UP)
+    if not ok.all():
+        k = int(np.argmin(ok)) - 1
+        q, v = past_q[k + 1], past_dq[k + 1]
+    raise DivergenceError(
+        f"simulation diverged: {bad} state after control step {k} (t = {t[k]:.3f} s); "
+        f"q = {q}, dq = {v}"
+    )
+
+
+def tracking_metrics(rollout: Rollout) -> dict[str, list[float]]:
+    """RMS, max and final absolute tracking error per joint [rad] over the whole run."""
+    e = rollout.error
+    return {
+        "rms_error": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+        "max_error": np.abs(e).max(axis=0).tolist(),
+        "final_error": np.abs(e[-1]).tolist(),
+    }

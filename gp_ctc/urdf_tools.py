@@ -1,0 +1,276 @@
+"""Validate URDF files and write perturbed copies of them (yourdfpy)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yourdfpy
+
+__all__ = [
+    "LinkPerturbation",
+    "URDFError",
+    "check_same_structure",
+    "load_urdf",
+    "perturb_urdf",
+    "random_perturbation",
+    "validate_urdf",
+]
+
+
+class URDFError(ValueError):
+    """A URDF file is malformed or unsuitable; the message names the file and the element."""
+
+
+@dataclass(frozen=True)
+class LinkPerturbation:
+    """Multiplicative changes to one link (1.0 leaves a property as it is).
+
+    Attributes:
+        mass: Scale of the mass; the rotational inertia scales with it (same shape, denser).
+        length: Scale of the link along its axis (the direction from its joint to its child
+            joint): the child joints' origins, the COM offset and the visual/collision geometry
+            stretch by it, and the inertia follows as for a body stretched along that axis
+            (a uniform rod of length a keeps I = m a^2 / 12).
+        com: Extra scale of the COM offset from the link frame, inertia about the COM unchanged.
+        inertia: Extra scale of the rotational inertia about the COM.
+    """
+
+    mass: float = 1.0
+    length: float = 1.0
+    com: float = 1.0
+    inertia: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("mass", "length", "com", "inertia"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"LinkPerturbation.{name} must be a positive number, got {value}")
+
+
+def load_urdf(path: str | os.PathLike) -> yourdfpy.URDF:
+    """Parse a URDF without loading meshes; errors name the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise URDFError(f"{path}: no such URDF file")
+    try:
+        return yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, build_collision_scene_graph=False,
+            load_meshes=False, load_collision_meshes=False,
+        )
+    except Exception as exc:  # lxml and yourdfpy raise many types
+        raise URDFError(f"{path}: malformed URDF: {exc}") from exc
+
+
+def _resolve_mesh(filename: str, urdf_path: Path, package_dirs: Sequence[Path]) -> Path | None:
+    """Find a mesh file on disk, or None."""
+    if filename.startswith("package://"):
+        rel = filename[len("package://"):]
+        candidates = [Path(d) / rel for d in package_dirs]
+    elif filename.startswith("file://"):
+        candidates = [Path(filename[len("file://"):])]
+    else:
+        candidates = [urdf_path.parent / filename]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def validate_urdf(
+    path: str | os.PathLike, package_dirs: Sequence[str | os.PathLike] = ()
+) -> yourdfpy.URDF:
+    """Check a URDF for what dynamics needs; return the parsed robot.
+
+    Checks: well-formed XML and URDF (yourdfpy's validation), every link moved by a joint has an
+    ``<inertial>`` with a positive mass and a physically valid inertia, every mesh file exists.
+
+    Args:
+        path: URDF file.
+        package_dirs: Folders that contain the packages ``package://`` names refer to (the
+            *parent* of each package folder).
+
+    Raises:
+        URDFError: naming the file and the element at fault.
+    """
+    path = Path(path)
+    urdf = load_urdf(path)
+    if not urdf.validate(validation_fn=lambda errors: not errors):
+        raise URDFError(f"{path}: invalid URDF: {'; '.join(str(e) for e in urdf.errors)}")
+    links = urdf.link_map
+    for joint in urdf.robot.joints:
+        for end in (joint.parent, joint.child):
+            if end not in links:
+                raise URDFError(f"{path}: joint '{joint.name}' names unknown link '{end}'")
+        if joint.type == "fixed":
+            continue
+        _check_inertial(path, links[joint.child])
+    dirs = [Path(d) for d in package_dirs]
+    for link in urdf.robot.links:
+        for kind, items in (("visual", link.visuals), ("collision", link.collisions)):
+            for item in items:
+                mesh = item.geometry.mesh if item.geometry is not None else None
+                if mesh is not None and _resolve_mesh(mesh.filename, path, dirs) is None:
+                    raise URDFError(
+                        f"{path}: link '{link.name}' {kind} mesh '{mesh.filename}' not found"
+                        + (f" (package dirs: {[str(d) for d in dirs]})" if dirs else "")
+                    )
+    return urdf
+
+
+def _check_inertial(path: Path, link: yourdfpy.Link) -> None:
+    """Raise URDFError unless the link has a positive mass and a valid inertia tensor."""
+    inertial = link.inertial
+    if inertial is None or inertial.mass is None:
+        raise URDFError(f"{path}: link '{link.name}' is moved by a joint but has no <inertial>")
+    if not (np.isfinite(inertial.mass) and inertial.mass > 0):
+        raise URDFError(f"{path}: link '{link.name}' <mass value> must be > 0, got {inertial.mass}")
+    inertia = np.asarray(inertial.inertia, dtype=float)
+    eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T)) if np.isfinite(inertia).all() else None
+    scale = max(1e-12, float(np.abs(inertia).max()))
+    if eig is None or eig.min() < -1e-9 * scale or any(
+        eig[i] + eig[j] < eig[k] - 1e-9 * scale for i, j, k in ((0, 1, 2), (0, 2, 1), (1, 2, 0))
+    ):
+        raise URDFError(f"{path}: link '{link.name}' <inertia> is not physically valid: {inertia}")
+
+
+def check_same_structure(nominal: str | os.PathLike, real: str | os.PathLike) -> None:
+    """Raise URDFError unless two URDFs have the same joints (names, types, parents, axes).
+
+    The nominal and the real arm must differ only in parameters, never in structure.
+    """
+    a, b = load_urdf(nominal), load_urdf(real)
+    ja, jb = a.joint_map, b.joint_map
+    only_a, only_b = sorted(set(ja) - set(jb)), sorted(set(jb) - set(ja))
+    if only_a or only_b:
+        raise URDFError(
+            f"{real}: joints differ from {nominal}: missing {only_a or 'none'}, "
+            f"extra {only_b or 'none'}"
+        )
+    for name, joint in ja.items():
+        other = jb[name]
+        for field in ("type", "parent", "child"):
+            if getattr(joint, field) != getattr(other, field):
+                raise URDFError(
+                    f"{real}: joint '{name}' {field} is '{getattr(other, field)}' but "
+                    f"'{getattr(joint, field)}' in {nominal}"
+                )
+        axis_a = np.zeros(3) if joint.axis is None else np.asarray(joint.axis, float)
+        axis_b = np.zeros(3) if other.axis is None else np.asarray(other.axis, float)
+        if joint.type != "fixed" and not np.allclose(axis_a, axis_b):
+            raise URDFError(f"{real}: joint '{name}' <axis> {axis_b} differs from {axis_a} in {nominal}")
+
+
+def _stretch(axis: np.ndarray, factor: float) -> np.ndarray:
+    """Linear map stretching space by ``factor`` along the unit vector ``axis``, shape (3, 3)."""
+    return np.eye(3) + (factor - 1.0) * np.outer(axis, axis)
+
+
+def _perturb_link(urdf: yourdfpy.URDF, link_name: str, change: LinkPerturbation) -> None:
+    """Apply one LinkPerturbation in place."""
+    link = urdf.link_map[link_name]
+    children = [j for j in urdf.robot.joints if j.parent == link_name]
+    offsets = [j.origin[:3, 3] for j in children if np.linalg.norm(j.origin[:3, 3]) > 0]
+    if change.length != 1.0 and not offsets:
+        raise URDFError(f"link '{link_name}' has no child joint, so its length is undefined")
+    axis = offsets[0] / np.linalg.norm(offsets[0]) if offsets else np.array([1.0, 0.0, 0.0])
+    stretch = _stretch(axis, change.length)
+    for joint in children:
+        joint.origin[:3, 3] = stretch @ joint.origin[:3, 3]
+    inertial = link.inertial
+    if inertial is not None:
+        rot = inertial.origin[:3, :3]
+        inertial.origin[:3, 3] = change.com * (stretch @ inertial.origin[:3, 3])
+        # Second moment about the COM in the link frame, stretched, back to an inertia tensor.
+        inertia_link = rot @ np.asarray(inertial.inertia, float) @ rot.T
+        second = 0.5 * np.trace(inertia_link) * np.eye(3) - inertia_link
+        second = stretch @ second @ stretch.T
+        inertia_link = np.trace(second) * np.eye(3) - second
+        inertial.inertia = change.mass * change.inertia * (rot.T @ inertia_link @ rot)
+        inertial.mass = change.mass * inertial.mass
+    for item in [*link.visuals, *link.collisions]:
+        _stretch_geometry(item, axis, change.length, link_name)
+
+
+def _stretch_geometry(item, axis: np.ndarray, factor: float, link_name: str) -> None:
+    """Stretch one visual or collision element along ``axis``."""
+    if factor == 1.0 or item.geometry is None:
+        return
+    origin = item.origin if item.origin is not None else np.eye(4)
+    origin[:3, 3] = _stretch(axis, factor) @ origin[:3, 3]
+    item.origin = origin
+    geom = item.geometry
+    local_axis = np.abs(origin[:3, :3].T @ axis)
+    if geom.cylinder is not None and local_axis[2] > 0.99:
+        geom.cylinder.length *= factor
+    elif geom.box is not None:
+        geom.box.size = _stretch(local_axis, factor) @ np.asarray(geom.box.size, float)
+    elif geom.mesh is not None:
+        scale = np.ones(3) if geom.mesh.scale is None else np.broadcast_to(geom.mesh.scale, 3)
+        geom.mesh.scale = np.diag(_stretch(local_axis, factor)) * scale
+    elif geom.sphere is None and geom.cylinder is not None:
+        raise URDFError(f"link '{link_name}': cannot stretch a cylinder across its axis")
+
+
+def perturb_urdf(
+    src: str | os.PathLike,
+    dst: str | os.PathLike,
+    changes: Mapping[str, LinkPerturbation],
+) -> Path:
+    """Write a copy of a URDF with some links' parameters changed.
+
+    Args:
+        src: Nominal URDF.
+        dst: Output file, written atomically (temporary file, then rename).
+        changes: Link name → LinkPerturbation.
+
+    Returns:
+        The output path.
+
+    Raises:
+        URDFError: for an unknown link name or an impossible change.
+    """
+    src, dst = Path(src), Path(dst)
+    urdf = load_urdf(src)
+    for link_name, change in changes.items():
+        if link_name not in urdf.link_map:
+            raise URDFError(f"{src}: no link named '{link_name}' (links: {sorted(urdf.link_map)})")
+        try:
+            _perturb_link(urdf, link_name, change)
+        except URDFError as exc:
+            raise URDFError(f"{src}: {exc}") from exc
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=dst.parent, suffix=".urdf.tmp", delete=False) as tmp:
+        tmp_name = tmp.name
+    try:
+        urdf.write_xml_file(tmp_name)
+        os.replace(tmp_name, dst)
+    finally:
+        if os.path.exists(tmp_name):
+            os.unlink(tmp_name)
+    return dst
+
+
+def random_perturbation(
+    src: str | os.PathLike,
+    rng: np.random.Generator,
+    low: float = 0.10,
+    high: float = 0.20,
+) -> dict[str, LinkPerturbation]:
+    """Seeded random changes of mass, COM and inertia of every moving link.
+
+    Each factor is 1 ± u with u ~ U(low, high) and a random sign, so every parameter changes
+    by 10–20 % by default. Lengths (kinematics) are left alone.
+    """
+    urdf = load_urdf(src)
+    moving = [j.child for j in urdf.robot.joints if j.type != "fixed"]
+
+    def factor() -> float:
+        return float(1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(low, high))
+
+    return {
+        name: LinkPerturbation(mass=factor(), com=factor(), inertia=factor())
+        for name in moving
+        if urdf.link_map[name].inertial is not None
+    }
