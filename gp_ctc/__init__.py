@@ -1,0 +1,39 @@
+"""gp_ctc: computed-torque control that learns what the model gets wrong."""
+
+from __future__ import annotations
+
+from .arms import ArmPair, load_arm_pair, reference_trajectory, training_box
+from .control import ComputedTorque, default_gains
+from .robot import RobotModel
+from .scenarios import SCENARIOS, RunConfig, run_scenario
+from .simulation import DivergenceError, Rollout, simulate, tracking_metrics
+from .trajectory import QuinticSegment, Trajectory, random_trajectories, random_trajectory
+from .urdf_tools import LinkPerturbation, URDFError, perturb_urdf, validate_urdf
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "SCENARIOS",
+    "ArmPair",
+    "ComputedTorque",
+    "DivergenceError",
+    "LinkPerturbation",
+    "QuinticSegment",
+    "RobotModel",
+    "Rollout",
+    "RunConfig",
+    "Trajectory",
+    "URDFError",
+    "__version__",
+    "default_gains",
+    "load_arm_pair",
+    "perturb_urdf",
+    "random_trajectories",
+    "random_trajectory",
+    "reference_trajectory",
+    "run_scenario",
+    "simulate",
+    "tracking_metrics",
+    "training_box",
+    "validate_urdf",
+]

@@ -29,16 +29,14 @@ def _gain(name: str, value, nv: int) -> np.ndarray:
     return arr
 
 
-def default_gains(nv: int, natural_frequency: float = 31.6, damping: float = 1.58):
-    """Per-joint (Kp, Kd) giving each decoupled error e'' + Kd e' + Kp e = 0 the same poles.
+def default_gains(nv: int, kp: float = 1000.0, kd: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint gains (Kp, Kd): Table 3's 1000 and 100 on every joint by default.
 
-    The defaults reproduce the seed's Table 3 (Kp = 1000, Kd = 100): ω = √1000 rad/s and
-    ζ = 100 / (2√1000) ≈ 1.58. Because computed torque decouples the joints through M(q), the
-    same ω and ζ suit every joint of any arm.
+    Computed torque turns each joint's error into e'' + Kd e' + Kp e = 0 whatever M(q) is, so
+    the same gains give every joint of any arm the same poles: ω = √Kp ≈ 31.6 rad/s and
+    ζ = Kd / (2√Kp) ≈ 1.58 (overdamped). The model still matters through the residual.
     """
-    kp = np.full(nv, natural_frequency**2)
-    kd = np.full(nv, 2.0 * damping * natural_frequency)
-    return kp, kd
+    return np.full(nv, float(kp)), np.full(nv, float(kd))
 
 
 class ComputedTorque:
@@ -46,7 +44,7 @@ class ComputedTorque:
 
     The model terms come from ``model`` (the nominal arm); M v + c + g is one RNEA call at
     (q, q̇, v). With a residual model its mean at (q, q̇, v) is added and its std kept in
-    ``last_std``.
+    ``last_mean`` and ``last_std``.
 
     Args:
         model: The controller's (nominal) dynamics model.
@@ -63,6 +61,7 @@ class ComputedTorque:
         self.kd = _gain("kd", kd, model.nv)
         self.residual = residual
         self.last_std = np.zeros(model.nv)
+        self.last_mean = np.zeros(model.nv)
         self.last_v = np.zeros(model.nv)
         self._pin_model, self._pin_data = model.model, model.data
 
@@ -83,8 +82,8 @@ class ComputedTorque:
         u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
         self.last_v = v
         if self.residual is not None:
-            mean, self.last_std = self.residual.predict_step(q, dq, v)
-            u = u + mean
+            self.last_mean, self.last_std = self.residual.predict_step(q, dq, v)
+            u = u + self.last_mean
         return u
 
     def command(self, q, dq, q_des, dq_des, ddq_des) -> np.ndarray:

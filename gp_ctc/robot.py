@@ -49,7 +49,9 @@ def example_robot_source(name: str) -> ArmSource:
     loader = ROBOTS[_EXAMPLE_ARMS[key][0]]()
     return ArmSource(
         urdf=Path(loader.df_path).resolve(),
-        package_dirs=(Path(loader.model_path).resolve(),),
+        # URDFs name meshes as package://example-robot-data/robots/...: the parent of the
+        # package folder is two levels above the loader's model path.
+        package_dirs=(Path(loader.model_path).resolve().parent.parent,),
         locked_joints=_EXAMPLE_ARMS[key][1],
     )
 

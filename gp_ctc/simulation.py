@@ -39,6 +39,7 @@ class Rollout:
         q_des, dq_des, ddq_des: Desired motion, each (N+1, nv).
         step_ns: Controller time per step [ns], shape (N+1,).
         gp_std: Std of the learned residual torque at each step [N m], (N+1, nv), or None.
+        gp_mean: Mean of the learned residual torque added at each step [N m], or None.
         meta: Free-form description (robot, scenario, ...), JSON-serialisable.
     """
 
@@ -52,6 +53,7 @@ class Rollout:
     ddq_des: np.ndarray
     step_ns: np.ndarray
     gp_std: np.ndarray | None = None
+    gp_mean: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     @property
@@ -98,7 +100,7 @@ class Rollout:
                     kwargs["meta"] = json.loads(str(data["meta_json"]))
                 elif f.name in data:
                     kwargs[f.name] = data[f.name]
-                elif f.name != "gp_std":
+                elif f.name not in ("gp_std", "gp_mean"):
                     raise ValueError(f"{path}: rollout file lacks field '{f.name}'")
         return cls(**kwargs)
 
@@ -123,7 +125,7 @@ def simulate(
     Args:
         plant: The arm that moves ("real" model).
         controller: ``controller(q, dq, q_des, dq_des, ddq_des) -> u``, arrays of shape (nv,);
-            if it has ``last_std`` (a residual's std) it is recorded.
+            if it has a ``residual``, its ``last_mean`` and ``last_std`` are recorded.
         trajectory: Desired motion; held at its end after its duration.
         duration: Simulated time [s]; the trajectory's duration if None.
         dt: Control period [s].
@@ -149,8 +151,8 @@ def simulate(
     nv = plant.nv
     Q, DQ, DDQ, U = (np.empty((n + 1, nv)) for _ in range(4))
     step_ns = np.empty(n + 1, dtype=np.int64)
-    has_std = hasattr(controller, "last_std") and getattr(controller, "residual", 1) is not None
-    std = np.zeros((n + 1, nv)) if has_std else None
+    learned = getattr(controller, "residual", None) is not None
+    std, mean = (np.zeros((n + 1, nv)), np.zeros((n + 1, nv))) if learned else (None, None)
     q = q_des[0].copy() if q0 is None else np.array(q0, dtype=np.float64)
     v = np.zeros(nv) if dq0 is None else np.array(dq0, dtype=np.float64)
     model, data = plant.model, plant.data
@@ -162,8 +164,9 @@ def simulate(
         u = controller(q, v, q_des[k], dq_des[k], ddq_des[k])
         step_ns[k] = clock() - t0
         U[k] = u
-        if std is not None:
+        if learned:
             std[k] = controller.last_std  # type: ignore[attr-defined]
+            mean[k] = controller.last_mean  # type: ignore[attr-defined]
         a = pin.aba(model, data, q, v, u)
         DDQ[k] = a
         if on_step is not None:
@@ -174,7 +177,7 @@ def simulate(
             q, v = _rk4(model, data, q, v, u, h, a if s == 0 else None)
         if k % _CHECK_EVERY == 0 or k == n - 1:
             _check_finite(q, v, k, t, Q[: k + 1], DQ[: k + 1])
-    return Rollout(t, Q, DQ, DDQ, U, q_des, dq_des, ddq_des, step_ns, std, meta={"dt": dt})
+    return Rollout(t, Q, DQ, DDQ, U, q_des, dq_des, ddq_des, step_ns, std, mean, {"dt": dt})
 
 
 def _rk4(model, data, q, v, u, h, a1=None):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from lxml import etree
 
 __all__ = [
     "LinkPerturbation",
@@ -57,6 +58,10 @@ def load_urdf(path: str | os.PathLike) -> yourdfpy.URDF:
     path = Path(path)
     if not path.is_file():
         raise URDFError(f"{path}: no such URDF file")
+    try:
+        etree.parse(str(path))  # strict: yourdfpy would silently recover from broken XML
+    except etree.XMLSyntaxError as exc:
+        raise URDFError(f"{path}: malformed URDF: {exc}") from exc
     try:
         return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, build_collision_scene_graph=False,

@@ -1,0 +1,114 @@
+"""Nominal/real arm pairs by name or URDF, and each arm's default reference trajectory."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import planar_2r
+from .robot import RobotModel, example_robot_source
+from .trajectory import QuinticSegment, Trajectory
+from .urdf_tools import check_same_structure, perturb_urdf, random_perturbation
+
+__all__ = ["ArmPair", "load_arm_pair", "reference_trajectory", "training_box"]
+
+PLANAR_2R = "planar-2r"
+
+
+@dataclass
+class ArmPair:
+    """The controller's model and the arm that really moves.
+
+    Attributes:
+        name: Arm name (``planar-2r``, ``ur5``, ``panda`` or the URDF's robot name).
+        nominal: Model the controller uses.
+        real: Plant that is simulated.
+        real_urdf: File the real arm was loaded from (a written perturbation, or the user's).
+        perturbation: Description of how the real arm was made, JSON-serialisable.
+    """
+
+    name: str
+    nominal: RobotModel
+    real: RobotModel
+    real_urdf: Path
+    perturbation: dict
+
+
+def load_arm_pair(
+    robot: str = PLANAR_2R,
+    urdf: str | os.PathLike | None = None,
+    real_urdf: str | os.PathLike | None = None,
+    package_dirs: tuple[str | os.PathLike, ...] = (),
+    seed: int = 0,
+    work_dir: str | os.PathLike | None = None,
+) -> ArmPair:
+    """Load a nominal arm and its real counterpart.
+
+    ``planar-2r`` uses the report's two URDFs. Any other arm (an example-robot-data name, or
+    ``urdf``) is perturbed unless ``real_urdf`` is given: masses, COMs and inertias of every
+    moving link change by a seeded random 10–20 % (``urdf_tools.random_perturbation``), and
+    the perturbed URDF is written to ``work_dir/real.urdf`` so it can be inspected.
+
+    Raises:
+        URDFError / ValueError: for a bad file, name or a real arm of another structure.
+    """
+    if urdf is None and robot == PLANAR_2R:
+        nominal_path, pkgs, locked = planar_2r.NOMINAL_URDF, (), ()
+        real_urdf = real_urdf or planar_2r.REAL_URDF
+        name = PLANAR_2R
+    elif urdf is None:
+        src = example_robot_source(robot)
+        nominal_path, pkgs, locked, name = src.urdf, src.package_dirs, src.locked_joints, robot.lower()
+    else:
+        nominal_path, pkgs, locked, name = Path(urdf), tuple(Path(p) for p in package_dirs), (), ""
+    nominal = RobotModel.from_urdf(nominal_path, pkgs, locked, name=name)
+    if real_urdf is not None:
+        check_same_structure(nominal_path, real_urdf)
+        perturbation = {"kind": "file", "real_urdf": str(real_urdf)}
+        real_path = Path(real_urdf)
+    else:
+        changes = random_perturbation(nominal_path, np.random.default_rng(seed))
+        out = Path(work_dir) if work_dir is not None else Path.cwd()
+        real_path = perturb_urdf(nominal_path, out / "real.urdf", changes)
+        perturbation = {
+            "kind": "random",
+            "seed": seed,
+            "range": [0.10, 0.20],
+            "links": {k: vars(v) for k, v in changes.items()},
+        }
+    real = RobotModel.from_urdf(real_path, pkgs, locked, name=f"{nominal.name} (real)")
+    return ArmPair(nominal.name, nominal, real, real_path, json.loads(json.dumps(perturbation)))
+
+
+def training_box(arm: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Joint box [rad] for random training trajectories and default references, shape (nv,) each.
+
+    The 2R box spans the Table 3 motion with margin (q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2]);
+    other arms use the middle 80 % of each joint's limits, capped at ±π around the centre.
+    """
+    if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
+        return np.array([-0.5, -2.0]), np.array([4 * np.pi + 0.5, 2.0])
+    lo, hi = arm.lower_limits, arm.upper_limits
+    centre, half = 0.5 * (lo + hi), np.minimum(0.4 * (hi - lo), np.pi)
+    return centre - half, centre + half
+
+
+def reference_trajectory(arm: RobotModel, duration: float = 5.0) -> Trajectory:
+    """The arm's reference run: Table 3 on the 2R, a documented default on other arms.
+
+    2R: q0 = (0, −π/2) to qf = (4π, π/2), rest to rest, quintic over ``duration`` (5 s).
+    Other arms: rest to rest from ``lo + 0.2 (hi − lo)`` to ``lo + 0.8 (hi − lo)`` of the
+    training box of each joint, alternating direction from joint to joint so that the arm
+    sweeps through its workspace, quintic over ``duration``.
+    """
+    if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
+        return Trajectory([QuinticSegment([0.0, -np.pi / 2], [4 * np.pi, np.pi / 2], duration)])
+    lo, hi = training_box(arm)
+    a, b = lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo)
+    flip = np.arange(arm.nv) % 2 == 1
+    q0, qf = np.where(flip, b, a), np.where(flip, a, b)
+    return Trajectory([QuinticSegment(q0, qf, duration)])

@@ -1,0 +1,164 @@
+"""The ``gp-ctc`` command: list scenarios, run one, reproduce the report, re-export a replay."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .progress import Progress
+from .simulation import DivergenceError
+from .urdf_tools import URDFError
+
+__all__ = ["build_parser", "main", "run_from_script"]
+
+EXIT_OK, EXIT_RUNTIME, EXIT_USAGE = 0, 1, 2
+
+
+class _UsageError(Exception):
+    """Bad usage or bad input: exit code 2."""
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _add_arm_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", default="planar-2r",
+                   help="planar-2r (default), or an example-robot-data arm: ur5, panda, ...")
+    p.add_argument("--urdf", help="your own nominal URDF (instead of --robot)")
+    p.add_argument("--real-urdf", help="the real arm's URDF (default: a seeded perturbation)")
+    p.add_argument("--package-dir", action="append", default=[],
+                   help="parent folder of a mesh package named by package:// (repeatable)")
+
+
+def add_run_flags(p: argparse.ArgumentParser) -> None:
+    """Flags of ``gp-ctc run`` (shared with the scripts in scripts/)."""
+    p.add_argument("--out", type=Path, help="output folder (default: results/SCENARIO)")
+    p.add_argument("--active-points", type=_positive_int, default=50, help="GP active-set size m")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
+    p.add_argument("--duration", type=_positive_float, help="simulated time [s] (default 5)")
+    p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    _add_arm_flags(p)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``gp-ctc``."""
+    parser = argparse.ArgumentParser(prog="gp-ctc", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="scenarios with one-line descriptions")
+    run = sub.add_parser("run", help="run one scenario")
+    run.add_argument("scenario")
+    add_run_flags(run)
+    rep = sub.add_parser("reproduce", help="every experiment of the report -> DIR/index.html")
+    rep.add_argument("--out", type=Path, default=Path("results"))
+    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--no-replay", action="store_true")
+    _add_arm_flags(rep)
+    replay = sub.add_parser("replay", help="re-export replay.html from a saved rollout.npz")
+    replay.add_argument("rollout", type=Path)
+    replay.add_argument("--out", type=Path, help="output HTML (default: next to the rollout)")
+    return parser
+
+
+def _config(args: argparse.Namespace, **overrides):
+    from .scenarios import RunConfig
+
+    fields = dict(
+        robot=args.robot, urdf=args.urdf, real_urdf=args.real_urdf,
+        package_dirs=list(args.package_dir), seed=args.seed, replay=not args.no_replay,
+    )
+    if hasattr(args, "active_points"):
+        fields.update(active_points=args.active_points, duration=args.duration)
+    fields.update(overrides)
+    return RunConfig(**fields)
+
+
+def _cmd_list(_args) -> int:
+    from .scenarios import SCENARIOS
+
+    width = max(len(n) for n in SCENARIOS)
+    for name, sc in SCENARIOS.items():
+        print(f"{name:<{width}}  {sc.description}")
+    return EXIT_OK
+
+
+def _cmd_run(args) -> int:
+    from .scenarios import SCENARIOS, run_scenario
+
+    if args.scenario not in SCENARIOS:
+        raise _UsageError(f"unknown scenario '{args.scenario}'; known: {', '.join(SCENARIOS)}")
+    out = args.out or Path("results") / args.scenario
+    metrics = run_scenario(args.scenario, _config(args), out, Progress())
+    rms = ", ".join(f"{e:.3g}" for e in metrics["tracking"]["rms_error"])
+    print(f"{args.scenario}: RMS error [{rms}] rad, "
+          f"{metrics['timing']['realtime_factor']:.0f}x real time -> {out}")
+    return EXIT_OK
+
+
+def _cmd_reproduce(args) -> int:
+    from .report import reproduce
+
+    index = reproduce(args.out, _config(args), Progress())
+    print(f"report: {index}")
+    return EXIT_OK
+
+
+def _cmd_replay(args) -> int:
+    from .replay import export_rollout_replay
+    from .robot import RobotModel
+    from .simulation import Rollout
+
+    if not args.rollout.is_file():
+        raise _UsageError(f"{args.rollout}: no such rollout file")
+    rollout = Rollout.load(args.rollout)
+    meta = rollout.meta
+    if "real_urdf" not in meta:
+        raise _UsageError(f"{args.rollout}: rollout meta lacks 'real_urdf' (not written by run)")
+    robot = RobotModel.from_urdf(meta["real_urdf"], meta.get("package_dirs", []),
+                                 meta.get("locked_joints", []), name=meta.get("robot", ""))
+    out = args.out or args.rollout.with_name("replay.html")
+    export_rollout_replay(robot, rollout, out, title=f"{meta.get('scenario', '')} · {robot.name}")
+    print(out)
+    return EXIT_OK
+
+
+_COMMANDS = {"list": _cmd_list, "run": _cmd_run, "reproduce": _cmd_reproduce, "replay": _cmd_replay}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code (0 ok, 1 runtime failure, 2 bad usage or input)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except (_UsageError, URDFError, ValueError, KeyError, FileNotFoundError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"gp-ctc: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+    except (DivergenceError, RuntimeError, OSError) as exc:
+        print(f"gp-ctc: failed: {exc}", file=sys.stderr)
+        return EXIT_RUNTIME
+    except KeyboardInterrupt:
+        print("gp-ctc: interrupted", file=sys.stderr)
+        return 130
+
+
+def run_from_script(scenario: str, argv: Sequence[str] | None = None) -> int:
+    """What ``scripts/<scenario>.py`` does: ``gp-ctc run SCENARIO`` with the same flags."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return main(["run", scenario, *argv])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

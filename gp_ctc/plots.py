@@ -1,0 +1,94 @@
+"""Matplotlib figures of a rollout: joint positions, tracking errors, the GP's correction."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .simulation import Rollout  # noqa: E402
+
+__all__ = ["plot_tracking", "save_figure"]
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """Save a figure atomically (temporary file, then rename) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=path.suffix, delete=False) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    os.replace(tmp.name, path)
+    plt.close(fig)
+    return path
+
+
+def _rows(rollout: Rollout) -> list[str]:
+    rows = ["position", "error"]
+    return rows + ["gp"] if rollout.gp_std is not None else rows
+
+
+def plot_tracking(
+    rollout: Rollout,
+    path: str | os.PathLike,
+    title: str,
+    baseline: Rollout | None = None,
+    joint_names: list[str] | None = None,
+) -> Path:
+    """Write the tracking figure: positions vs desired, errors, and the GP's torque correction.
+
+    With at most three joints each joint gets a column; with more, joints share each axis.
+    Where a GP is used, its correction (mean ± 2σ) [N m] is drawn in a third row, and
+    ``baseline`` (the same trajectory under the nominal model alone) is overlaid on the error.
+
+    Args:
+        rollout: The run to plot.
+        path: Output PNG.
+        title: Figure title.
+        baseline: Optional nominal-model run of the same trajectory.
+        joint_names: Labels per joint.
+    """
+    nv = rollout.q.shape[1]
+    names = joint_names or [f"joint {i + 1}" for i in range(nv)]
+    rows = _rows(rollout)
+    cols = nv if nv <= 3 else 1
+    fig, axes = plt.subplots(len(rows), cols, figsize=(4.8 * cols + 1.5, 2.6 * len(rows) + 0.6),
+                             sharex=True, squeeze=False)
+    t = rollout.t
+    for j in range(nv):
+        col = j if cols > 1 else 0
+        color = f"C{j}" if cols == 1 else "C0"
+        label = names[j]
+        ax = axes[0, col]
+        ax.plot(t, rollout.q_des[:, j], "--", color="0.35" if cols > 1 else color, lw=1.2,
+                label="desired" if j == 0 or cols > 1 else None)
+        ax.plot(t, rollout.q[:, j], color=color, lw=1.4, label="executed" if cols > 1 else label)
+        ax.set_ylabel("position [rad]")
+        ax.set_title(label if cols > 1 else "positions (dashed: desired)")
+        ax = axes[1, col]
+        if baseline is not None:
+            ax.plot(baseline.t, baseline.error[:, j], color="0.6", lw=1.0,
+                    label="nominal model only" if j == 0 or cols > 1 else None)
+        ax.plot(t, rollout.error[:, j], color=color, lw=1.2, label="with GP" if baseline else label)
+        ax.axhline(0.0, color="0.8", lw=0.8)
+        ax.set_ylabel("error $q_d - q$ [rad]")
+        if "gp" in rows:
+            ax = axes[2, col]
+            mean, std = rollout.gp_mean[:, j], rollout.gp_std[:, j]
+            ax.fill_between(t, mean - 2 * std, mean + 2 * std, color=color, alpha=0.25, lw=0,
+                            label="±2σ" if j == 0 or cols > 1 else None)
+            ax.plot(t, mean, color=color, lw=1.1, label="GP mean" if cols > 1 else label)
+            ax.set_ylabel("GP torque correction [N m]")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -1,0 +1,93 @@
+"""``reproduce``: every experiment of the report, a summary table and an index.html page."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from pathlib import Path
+
+from .progress import QUIET, Progress
+from .scenarios import SCENARIOS, RunConfig, run_scenario, write_json
+
+__all__ = ["EXPERIMENTS", "SUMMARY_COLUMNS", "reproduce", "summary_row"]
+
+# (scenario, active-set size or None): the seed report's section 4 plus the two FL runs.
+EXPERIMENTS: list[tuple[str, int | None]] = [
+    ("fl-ideal", None),
+    ("fl-mismatch", None),
+    *[(name, m) for name in ("gp-offline-known", "gp-offline-unknown", "gp-offline-random",
+                             "gp-online") for m in (10, 50)],
+]
+
+SUMMARY_COLUMNS = [
+    ("scenario", "scenario"),
+    ("m", "m"),
+    ("rms_error", "RMS error per joint [rad]"),
+    ("improvement", "improvement (baseline / RMS)"),
+    ("test_nmse", "test nMSE"),
+    ("mean_std", "mean GP std [N m]"),
+    ("fit_seconds", "fit time [s]"),
+    ("realtime_factor", "real-time factor"),
+]
+
+
+def summary_row(folder: str, metrics: dict) -> dict:
+    """One row of the summary table from a run's metrics."""
+    gp = metrics.get("gp") or {}
+    return {
+        "folder": folder,
+        "scenario": metrics["scenario"],
+        "m": metrics["config"]["active_points"] if gp else None,
+        "rms_error": metrics["tracking"]["rms_error"],
+        "improvement": metrics.get("improvement"),
+        "test_nmse": gp.get("test_nmse"),
+        "mean_std": gp.get("mean_std"),
+        "fit_seconds": gp.get("fit_seconds"),
+        "realtime_factor": metrics["timing"]["realtime_factor"],
+    }
+
+
+def reproduce(
+    out_dir: str | os.PathLike, base: RunConfig | None = None, progress: Progress = QUIET
+) -> Path:
+    """Run every experiment into ``out_dir/<scenario>[-m<M>]/``; write summary.json, index.html.
+
+    Scenarios that are not registered (yet) are skipped with a note in the summary.
+
+    Returns:
+        Path of index.html.
+    """
+    from .report_page import write_report_page
+
+    out = Path(out_dir)
+    base = base or RunConfig()
+    rows, sections, skipped = [], [], []
+    start = time.perf_counter()
+    runnable = [(n, m) for n, m in EXPERIMENTS if n in SCENARIOS]
+    skipped = [n for n, _ in EXPERIMENTS if n not in SCENARIOS]
+    for i, (name, m) in enumerate(runnable, start=1):
+        folder = name if m is None else f"{name}-m{m}"
+        progress("reproduce", f"{i}/{len(runnable)} {folder}")
+        config = dataclasses.replace(base, active_points=m or base.active_points)
+        metrics = run_scenario(name, config, out / folder, progress)
+        rows.append(summary_row(folder, metrics))
+        links = [("metrics.json", f"{folder}/metrics.json")]
+        if config.replay:
+            links.insert(0, ("3-D replay", f"{folder}/replay.html"))
+        sections.append({
+            "title": folder,
+            "text": SCENARIOS[name].description,
+            "images": [f"{folder}/tracking.png"],
+            "links": links,
+        })
+    summary = {
+        "robot": base.robot if base.urdf is None else base.urdf,
+        "seed": base.seed,
+        "wall_seconds": time.perf_counter() - start,
+        "rows": rows,
+        "skipped": sorted(set(skipped)),
+    }
+    write_json(out / "summary.json", summary)
+    title = f"gp_ctc: GP-corrected computed torque · {summary['robot']}"
+    return write_report_page(out / "index.html", title, SUMMARY_COLUMNS, rows, sections)
