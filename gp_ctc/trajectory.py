@@ -161,6 +161,7 @@ def random_trajectory(
     segment_duration: tuple[float, float] = (1.0, 2.5),
     velocity_scale: float = 0.5,
     start: np.ndarray | None = None,
+    speed: np.ndarray | None = None,
 ) -> Trajectory:
     """A random quintic chain with waypoints uniform in the box [lower, upper].
 
@@ -172,9 +173,11 @@ def random_trajectory(
         rng: Random generator.
         lower, upper: Box for the waypoints [rad], shape (nv,).
         n_segments: Number of segments.
-        segment_duration: Range of each segment's duration [s].
+        segment_duration: Range of each segment's duration [s] (when ``speed`` is None).
         velocity_scale: Interior velocity scale (0 gives rest at every waypoint).
         start: First waypoint; random if None.
+        speed: Mean joint speeds [rad/s], shape (nv,): if given, each segment lasts so that no
+            joint moves faster on average (at least ``segment_duration[0]``), times U(1, 1.5).
     """
     lower, upper = _vec("lower", lower), _vec("upper", upper)
     if lower.shape != upper.shape or np.any(upper <= lower):
@@ -183,10 +186,15 @@ def random_trajectory(
     wp = rng.uniform(lower, upper, size=(n_segments + 1, nv))
     if start is not None:
         wp[0] = _vec("start", start, nv)
-    durations = rng.uniform(*segment_duration, size=n_segments)
+    if speed is None:
+        durations = rng.uniform(*segment_duration, size=n_segments)
+    else:
+        slowest = (np.abs(np.diff(wp, axis=0)) / _vec("speed", speed, nv)).max(axis=1)
+        durations = np.maximum(segment_duration[0], slowest) * rng.uniform(1.0, 1.5, n_segments)
     vel = np.zeros_like(wp)
     slopes = np.diff(wp, axis=0) / durations[:, None]
-    vel[1:-1] = velocity_scale * 0.5 * (slopes[:-1] + slopes[1:]) * rng.uniform(size=(n_segments - 1, nv))
+    mean_slope = 0.5 * (slopes[:-1] + slopes[1:])
+    vel[1:-1] = velocity_scale * mean_slope * rng.uniform(size=(n_segments - 1, nv))
     return Trajectory.through(wp, list(durations), vel)
 
 

@@ -1,0 +1,141 @@
+"""Residual data sets Δu = u_real − u_nominal along trajectories, and the GP's input features."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robot import RobotModel
+from .trajectory import Trajectory, random_trajectory
+
+__all__ = [
+    "DEFAULT_TORQUE_NOISE",
+    "FEATURE_MAPS",
+    "ResidualData",
+    "features",
+    "residual_dataset",
+    "random_training_trajectories",
+]
+
+# Torque-measurement noise std [N m]: about 1 % of the 2R arm's peak torque (~40 N m), the order
+# of a joint-torque sensor's or a current-based estimate's noise on a small arm.
+DEFAULT_TORQUE_NOISE = 0.1
+
+
+def _raw(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    return np.concatenate([q, dq, ddq], axis=-1)
+
+
+def _periodic(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    return np.concatenate([np.sin(q), np.cos(q), dq, ddq], axis=-1)
+
+
+FEATURE_MAPS = {"raw": _raw, "periodic": _periodic}
+
+
+def features(kind: str, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """GP inputs from joint states.
+
+    ``raw`` is the report's x = [q, q̇, q̈] (3·nv); ``periodic`` is [sin q, cos q, q̇, q̈]
+    (4·nv), under which configurations a full turn apart are the same input, so learning
+    transfers across turns of a joint.
+
+    Args:
+        kind: ``raw`` or ``periodic``.
+        q, dq, ddq: Positions [rad], velocities [rad/s], accelerations [rad/s^2], shape (..., nv).
+
+    Returns:
+        Features, shape (..., 3·nv) or (..., 4·nv).
+    """
+    if kind not in FEATURE_MAPS:
+        raise ValueError(f"unknown feature map '{kind}'; choose from {sorted(FEATURE_MAPS)}")
+    return FEATURE_MAPS[kind](q, dq, ddq)
+
+
+@dataclass
+class ResidualData:
+    """Samples of the torque residual.
+
+    Attributes:
+        q, dq, ddq: States [rad, rad/s, rad/s^2], each (n, nv).
+        y: Measured residual torques Δu [N m], (n, nv), noise included.
+        y_clean: The same without noise, (n, nv).
+        noise_std: Std of the added Gaussian noise [N m].
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    y: np.ndarray
+    y_clean: np.ndarray
+    noise_std: float
+
+    def __len__(self) -> int:
+        return self.q.shape[0]
+
+    def inputs(self, kind: str) -> np.ndarray:
+        """GP inputs under a feature map, shape (n, d)."""
+        return features(kind, self.q, self.dq, self.ddq)
+
+    @classmethod
+    def concatenate(cls, parts: Sequence[ResidualData]) -> ResidualData:
+        """Stack several data sets (same noise level)."""
+        if not parts:
+            raise ValueError("nothing to concatenate")
+        stack = {k: np.concatenate([getattr(p, k) for p in parts]) for k in
+                 ("q", "dq", "ddq", "y", "y_clean")}
+        return cls(**stack, noise_std=parts[0].noise_std)
+
+
+def residual_dataset(
+    nominal: RobotModel,
+    real: RobotModel,
+    trajectories: Sequence[Trajectory],
+    rng: np.random.Generator,
+    sample_dt: float = 0.01,
+    noise_std: float = DEFAULT_TORQUE_NOISE,
+) -> ResidualData:
+    """Sample trajectories and compute Δu = ID_real(q, q̇, q̈) − ID_nominal(q, q̇, q̈) + noise.
+
+    Args:
+        nominal, real: The two models (same joints).
+        trajectories: Motions to sample.
+        rng: Random generator for the noise.
+        sample_dt: Sampling period along each trajectory [s].
+        noise_std: Std of Gaussian torque-measurement noise [N m], ≥ 0.
+    """
+    if nominal.nv != real.nv:
+        raise ValueError(f"nominal has {nominal.nv} joints, real {real.nv}")
+    if not (sample_dt > 0 and noise_std >= 0):
+        raise ValueError(f"need sample_dt > 0 and noise_std >= 0, got {sample_dt}, {noise_std}")
+    parts = []
+    for traj in trajectories:
+        t = np.arange(0.0, traj.duration + 1e-12, sample_dt)
+        parts.append(traj.sample(t))
+    q, dq, ddq = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    clean = real.inverse_dynamics_batch(q, dq, ddq) - nominal.inverse_dynamics_batch(q, dq, ddq)
+    y = clean + noise_std * rng.standard_normal(clean.shape)
+    return ResidualData(q, dq, ddq, y, clean, float(noise_std))
+
+
+def random_training_trajectories(
+    rng: np.random.Generator,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    count: int,
+    crossing_time: float = 5.0,
+    n_segments: int = 4,
+) -> list[Trajectory]:
+    """Random quintic chains in the box, about as fast as a sweep of the box in ``crossing_time``.
+
+    No joint moves faster on average than crossing its whole box range in ``crossing_time``
+    seconds, so the data cover speeds like those of the reference runs (Table 3 sweeps q1
+    through 4π in 5 s) rather than arbitrarily fast motions.
+    """
+    speed = (np.asarray(upper, float) - np.asarray(lower, float)) / crossing_time
+    return [
+        random_trajectory(rng, lower, upper, n_segments, (0.5, 0.5), 1.0, speed=speed)
+        for _ in range(count)
+    ]
