@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from . import learning  # noqa: E402,F401  (registers the GP scenarios)
 from .arms import ArmPair, load_arm_pair, reference_trajectory, training_box
 from .control import ComputedTorque, default_gains
+from .residual import GPResidual
 from .robot import RobotModel
 from .scenarios import SCENARIOS, RunConfig, run_scenario
 from .simulation import DivergenceError, Rollout, simulate, tracking_metrics
@@ -17,6 +19,7 @@ __all__ = [
     "ArmPair",
     "ComputedTorque",
     "DivergenceError",
+    "GPResidual",
     "LinkPerturbation",
     "QuinticSegment",
     "RobotModel",

@@ -14,7 +14,7 @@ from .robot import RobotModel, example_robot_source
 from .trajectory import QuinticSegment, Trajectory
 from .urdf_tools import check_same_structure, perturb_urdf, random_perturbation
 
-__all__ = ["ArmPair", "load_arm_pair", "reference_trajectory", "training_box"]
+__all__ = ["ArmPair", "load_arm_pair", "reference_trajectory", "training_box", "unseen_trajectory"]
 
 PLANAR_2R = "planar-2r"
 
@@ -112,3 +112,17 @@ def reference_trajectory(arm: RobotModel, duration: float = 5.0) -> Trajectory:
     flip = np.arange(arm.nv) % 2 == 1
     q0, qf = np.where(flip, b, a), np.where(flip, a, b)
     return Trajectory([QuinticSegment(q0, qf, duration)])
+
+
+def unseen_trajectory(arm: RobotModel, duration: float = 5.0) -> Trajectory:
+    """A fixed test trajectory inside the training box that no training set contains.
+
+    Two rest-to-rest quintic segments of ``duration / 2`` each through the box fractions
+    0.7 → 0.25 → 0.6 of every even joint's range and 0.3 → 0.75 → 0.4 of every odd one's.
+    On the 2R: q1 ≈ 9.0 → 2.9 → 7.6 rad (a turn and a half back and forth), q2 ≈ −0.8 → 1.0
+    → −0.4 rad; as fast as the reference run.
+    """
+    lo, hi = training_box(arm)
+    frac = np.array([0.7, 0.25, 0.6])[:, None] * np.ones(arm.nv)
+    frac[:, 1::2] = 1.0 - frac[:, 1::2]
+    return Trajectory.through(lo + frac * (hi - lo), [duration / 2, duration / 2])

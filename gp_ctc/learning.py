@@ -1,0 +1,190 @@
+"""GP-corrected computed torque: the offline and online learning scenarios of the report."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arms import ArmPair, reference_trajectory, training_box, unseen_trajectory
+from .dataset import DEFAULT_TORQUE_NOISE, ResidualData, random_training_trajectories, residual_dataset
+from .progress import Progress
+from .residual import GPResidual
+from .scenarios import RunConfig, ScenarioResult, register, timed_simulation
+from .simulation import Rollout, tracking_metrics
+from .trajectory import Trajectory
+
+__all__ = ["LearningOptions", "offline_result", "online_result"]
+
+
+@dataclass(frozen=True)
+class LearningOptions:
+    """Settings of the GP scenarios (``RunConfig.options`` overrides any of them).
+
+    Attributes:
+        feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈]) or ``raw`` ([q, q̇, q̈]).
+        n_trajectories: Random training trajectories (4 segments each, ~12 s of motion).
+        sample_dt: Sampling period of the training data along each trajectory [s].
+        noise_std: Torque-measurement noise std of the training data [N m].
+        n_test_trajectories: Held-out random trajectories for the test nMSE.
+        objective: Hyperparameter objective, ``vfe`` or ``dtc``.
+        online_update_every: Online: learn from one measured sample every this many steps.
+        online_window: Online: recent samples kept for the GP statistics.
+        online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
+        online_passes: Online: how many times the reference trajectory is run in a row.
+        q_noise, dq_noise, ddq_noise: Online measurement noise std [rad, rad/s, rad/s^2].
+    """
+
+    feature: str = "periodic"
+    n_trajectories: int = 12
+    sample_dt: float = 0.02
+    noise_std: float = DEFAULT_TORQUE_NOISE
+    n_test_trajectories: int = 3
+    objective: str = "vfe"
+    online_update_every: int = 5
+    online_window: int = 400
+    online_reoptimize_every: int = 200
+    online_passes: int = 1
+    q_noise: float = 1e-5
+    dq_noise: float = 1e-3
+    ddq_noise: float = 0.02
+
+    @classmethod
+    def from_config(cls, config: RunConfig) -> LearningOptions:
+        """Defaults overridden by ``config.options``; unknown keys are an error."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(config.options) - known)
+        if unknown:
+            raise ValueError(f"unknown scenario options {unknown}; known: {sorted(known)}")
+        return cls(**config.options)
+
+
+def _datasets(arms: ArmPair, opts: LearningOptions, seed: int, extra: list[Trajectory]):
+    """Training data (random trajectories + ``extra``) and held-out test data."""
+    rng = np.random.default_rng(seed)
+    lo, hi = training_box(arms.nominal)
+    train = random_training_trajectories(rng, lo, hi, opts.n_trajectories)
+    test = random_training_trajectories(rng, lo, hi, opts.n_test_trajectories)
+    data = residual_dataset(arms.nominal, arms.real, train + extra, rng, opts.sample_dt, opts.noise_std)
+    held_out = residual_dataset(arms.nominal, arms.real, test, rng, 0.05, opts.noise_std)
+    return data, held_out
+
+
+def _gp_block(residual: GPResidual, rollout: Rollout, n_train: int, selection: str,
+              test: ResidualData | None, opts: LearningOptions) -> dict:
+    return {
+        "n_train": n_train,
+        "n_active": residual.n_active_per_joint,
+        "selection": selection,
+        "fit_seconds": residual.fit_seconds,
+        "test_nmse": residual.test_nmse(test) if test is not None else None,
+        "mean_std": rollout.gp_std.mean(axis=0).tolist(),
+        "feature": residual.feature,
+        "objective": opts.objective,
+        "params": [
+            {k: np.asarray(v).tolist() for k, v in gp.params_.items()} for gp in residual.gps
+        ],
+    }
+
+
+def offline_result(
+    arms: ArmPair, config: RunConfig, progress: Progress, label: str,
+    trajectory: Trajectory, include_test_trajectory: bool, selection: str,
+) -> ScenarioResult:
+    """Fit on offline data, then run ``trajectory`` with and without the GP correction."""
+    opts = LearningOptions.from_config(config)
+    extra = [trajectory] if include_test_trajectory else []
+    progress(label, "generating residual data")
+    data, test = _datasets(arms, opts, config.seed, extra)
+    progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
+    residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points, selection=selection,
+                          objective=opts.objective, seed=config.seed).fit(data)
+    progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
+    baseline, _ = timed_simulation(arms.real, config.controller(arms.nominal), trajectory, config)
+    rollout, seconds = timed_simulation(arms.real, config.controller(arms.nominal, residual),
+                                        trajectory, config)
+    gp = _gp_block(residual, rollout, len(data), selection, test, opts)
+    return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp)
+
+
+@register("gp-offline-known", "GP trained offline on data containing the reference trajectory")
+def _known(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
+    traj = reference_trajectory(arms.nominal)
+    return offline_result(arms, config, progress, "gp-offline-known", traj, True, "max_error")
+
+
+@register("gp-offline-unknown", "GP trained offline on data without the (unseen) test trajectory")
+def _unknown(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
+    traj = unseen_trajectory(arms.nominal)
+    return offline_result(arms, config, progress, "gp-offline-unknown", traj, False, "max_error")
+
+
+@register("gp-offline-random", "As gp-offline-known, with a random active set of the same size")
+def _random(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
+    traj = reference_trajectory(arms.nominal)
+    return offline_result(arms, config, progress, "gp-offline-random", traj, True, "random")
+
+
+class _OnlineLearner:
+    """Simulator hook: learns from noisy measurements every few control steps."""
+
+    def __init__(self, arms: ArmPair, residual: GPResidual, opts: LearningOptions, seed: int):
+        self.nominal, self.residual, self.opts = arms.nominal, residual, opts
+        self.rng = np.random.default_rng(seed)
+        self.noise = np.array([opts.q_noise, opts.dq_noise, opts.ddq_noise])
+        self.updates = self.inserted = 0
+
+    def __call__(self, k: int, q, dq, ddq, u) -> None:
+        if k % self.opts.online_update_every:
+            return
+        nq, ndq, nddq = self.noise[:, None] * self.rng.standard_normal((3, q.shape[0]))
+        qm, dqm, ddqm = q + nq, dq + ndq, ddq + nddq
+        y = u - self.nominal.inverse_dynamics(qm, dqm, ddqm)  # what the robot measures
+        self.inserted += self.residual.update(qm, dqm, ddqm, y)
+        self.updates += 1
+
+
+def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
+    """Start with no data and learn while running the reference trajectory (several passes)."""
+    opts = LearningOptions.from_config(config)
+    traj = reference_trajectory(arms.nominal)
+    residual = GPResidual(
+        arms.nominal.nv, opts.feature, config.active_points, objective=opts.objective,
+        seed=config.seed, window=opts.online_window,
+        reoptimize_every=opts.online_reoptimize_every,
+    )
+    learner = _OnlineLearner(arms, residual, opts, config.seed)
+    passes, seconds = [], 0.0
+    for p in range(opts.online_passes):
+        progress("gp-online", f"pass {p + 1}/{opts.online_passes}, learning online")
+        rollout, dt = timed_simulation(arms.real, config.controller(arms.nominal, residual), traj,
+                                       config, on_step=learner)
+        passes.append(rollout)
+        seconds += dt
+    baseline, _ = timed_simulation(arms.real, config.controller(arms.nominal), traj, config)
+    rollout = _concatenate(passes)
+    gp = _gp_block(residual, rollout, learner.updates, "max_error", None, opts)
+    gp["online"] = {
+        "updates": learner.updates,
+        "insertions": learner.inserted,
+        "rms_error_per_pass": [tracking_metrics(r)["rms_error"] for r in passes],
+    }
+    base = baseline if opts.online_passes == 1 else _concatenate([baseline] * opts.online_passes)
+    return ScenarioResult(rollout, seconds, baseline=base, gp=gp)
+
+
+@register("gp-online", "GP learnt online from measured torques and motion, starting with no data")
+def _online(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
+    return online_result(arms, config, progress)
+
+
+def _concatenate(rollouts: list[Rollout]) -> Rollout:
+    """Passes one after another on a continuous clock."""
+    if len(rollouts) == 1:
+        return rollouts[0]
+    fields = ("q", "dq", "ddq", "u", "q_des", "dq_des", "ddq_des", "step_ns", "gp_std", "gp_mean")
+    dt = rollouts[0].dt
+    t = np.arange(sum(r.t.shape[0] for r in rollouts)) * dt
+    parts = {f: None if getattr(rollouts[0], f) is None else
+             np.concatenate([getattr(r, f) for r in rollouts]) for f in fields}
+    return Rollout(t=t, **parts, meta=dict(rollouts[0].meta, passes=len(rollouts)))

@@ -1,0 +1,148 @@
+"""One sparse GP per joint behind the controller's residual interface; fit, update, save, load."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .dataset import ResidualData, features
+from .gp import SparseGP
+
+__all__ = ["GPResidual"]
+
+RESIDUAL_FORMAT = 1
+
+
+class GPResidual:
+    """Learned torque residual Δu(q, q̇, q̈) [N m]: one independent SparseGP per joint.
+
+    The controller calls :meth:`predict_step` at (q, q̇, v), v the commanded acceleration;
+    learning goes through :meth:`fit` (offline) or :meth:`update` (online, one sample).
+
+    Args:
+        nv: Number of joints.
+        feature: Input map, ``raw`` ([q, q̇, q̈]) or ``periodic`` ([sin q, cos q, q̇, q̈]).
+        n_active: Active-set size m per joint.
+        gp_kwargs: Further SparseGP arguments (selection, objective, seed, window, ...).
+    """
+
+    def __init__(self, nv: int, feature: str = "periodic", n_active: int = 50, **gp_kwargs) -> None:
+        features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
+        self.nv, self.feature, self.n_active = int(nv), feature, int(n_active)
+        self.gp_kwargs = dict(gp_kwargs)
+        seed = self.gp_kwargs.pop("seed", 0)
+        self.gps = [SparseGP(n_active=self.n_active, seed=None if seed is None else seed + j,
+                             **self.gp_kwargs) for j in range(self.nv)]
+        self.fit_seconds = 0.0
+        self._periodic = feature == "periodic"
+        self._has_data = False
+
+    # ------------------------------------------------------------------ learning
+    def inputs(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """GP inputs of states, shape (n, d) for inputs of shape (n, nv)."""
+        return features(self.feature, q, dq, ddq)
+
+    def fit(self, data: ResidualData) -> GPResidual:
+        """Fit every joint's GP offline (active-set selection and hyperparameters)."""
+        if data.y.shape[1] != self.nv:
+            raise ValueError(f"data has {data.y.shape[1]} joints, the residual model {self.nv}")
+        X = data.inputs(self.feature)
+        start = time.perf_counter()
+        for j, gp in enumerate(self.gps):
+            gp.fit(X, data.y[:, j])
+        self.fit_seconds = time.perf_counter() - start
+        self._has_data = True
+        return self
+
+    def update(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, y: np.ndarray) -> int:
+        """Online: learn one measured sample; returns how many joints' GPs took it as active.
+
+        Args:
+            q, dq, ddq: Measured state, each (nv,).
+            y: Measured residual torque u_applied − ID_nominal(q, q̇, q̈) [N m], (nv,).
+        """
+        x = self._point(q, dq, ddq)
+        self._has_data = True
+        return sum(bool(gp.update(x, float(y[j]))) for j, gp in enumerate(self.gps))
+
+    # ------------------------------------------------------------------ prediction
+    def _point(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        if self._periodic:
+            return np.concatenate((np.sin(q), np.cos(q), dq, ddq))
+        return np.concatenate((q, dq, ddq))
+
+    def predict_step(
+        self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and latent std [N m], each (nv,), at one state (q, q̇) and acceleration v.
+
+        Before any data (online learning not started) there is no correction: zeros for both.
+        """
+        out = np.zeros((2, self.nv))
+        if not self._has_data:
+            return out[0], out[1]
+        x = self._point(q, dq, v)
+        for j, gp in enumerate(self.gps):
+            out[0, j], out[1, j] = gp.predict_one(x)
+        return out[0], out[1]
+
+    def predict(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
+        X = self.inputs(q, dq, ddq)
+        pairs = [gp.predict(X, return_std=True) for gp in self.gps]
+        return np.stack([p[0] for p in pairs], 1), np.stack([p[1] for p in pairs], 1)
+
+    def test_nmse(self, data: ResidualData) -> list[float]:
+        """Normalised mean squared error per joint on held-out data (noise-free targets)."""
+        mean, _ = self.predict(data.q, data.dq, data.ddq)
+        err = np.mean((mean - data.y_clean) ** 2, axis=0)
+        return (err / np.maximum(np.var(data.y_clean, axis=0), 1e-300)).tolist()
+
+    @property
+    def n_active_per_joint(self) -> list[int]:
+        """Current active-set size of each joint's GP."""
+        sizes = []
+        for gp in self.gps:
+            try:
+                sizes.append(len(gp.active_))
+            except RuntimeError:
+                sizes.append(0)
+        return sizes
+
+    # ------------------------------------------------------------------ files
+    def save(self, folder: str | os.PathLike) -> Path:
+        """Write ``residual.json`` and one ``gp_<j>.npz`` per joint into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for j, gp in enumerate(self.gps):
+            gp.save(folder / f"gp_{j}.npz")
+        meta = {"format_version": RESIDUAL_FORMAT, "nv": self.nv, "feature": self.feature,
+                "n_active": self.n_active, "fit_seconds": self.fit_seconds}
+        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as tmp:
+            json.dump(meta, tmp, indent=2)
+        os.replace(tmp.name, folder / "residual.json")
+        return folder
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike) -> GPResidual:
+        """Read a residual model written by :meth:`save`; errors name the file."""
+        folder = Path(folder)
+        path = folder / "residual.json"
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: cannot read residual model: {exc}") from exc
+        if meta.get("format_version") != RESIDUAL_FORMAT:
+            raise ValueError(f"{path}: format {meta.get('format_version')}, expected {RESIDUAL_FORMAT}")
+        model = cls(meta["nv"], meta["feature"], meta["n_active"])
+        model.gps = [SparseGP.load(folder / f"gp_{j}.npz") for j in range(model.nv)]
+        model.fit_seconds = float(meta.get("fit_seconds", 0.0))
+        model._has_data = True
+        return model
