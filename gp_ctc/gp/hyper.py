@@ -1,0 +1,141 @@
+"""Hyperparameter handling: validation, data-driven initialisation, bounds, L-BFGS-B fitting."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .objective import objective_and_grad
+
+__all__ = [
+    "ABS_NOISE_FLOOR",
+    "check_params",
+    "default_params",
+    "init_params",
+    "log_bounds",
+    "optimize_params",
+    "pack",
+    "unpack",
+]
+
+ABS_NOISE_FLOOR = 1e-10
+"""Absolute lower bound on the noise variance (besides ``1e-6 * var(y)``)."""
+
+
+def pack(params: dict) -> np.ndarray:
+    """Log-parameter vector ``[log l (d), log s, log s2]`` of shape (d + 2,)."""
+    return np.log(np.r_[params["lengthscales"], params["signal_var"], params["noise_var"]])
+
+
+def unpack(theta: np.ndarray, d: int) -> dict:
+    """Inverse of :func:`pack` for ``d`` input dimensions."""
+    e = np.exp(np.asarray(theta, float))
+    return {"lengthscales": e[:d].copy(), "signal_var": float(e[d]), "noise_var": float(e[d + 1])}
+
+
+def check_params(params: dict, d: int) -> dict:
+    """Validated copy of a user-given hyperparameter dict for ``d``-dimensional inputs.
+
+    Raises:
+        ValueError: On missing keys, wrong lengthscale shape or non-positive/non-finite values.
+    """
+    missing = {"lengthscales", "signal_var", "noise_var"} - set(params)
+    if missing:
+        raise ValueError(f"params is missing {sorted(missing)}")
+    ls = np.atleast_1d(np.asarray(params["lengthscales"], dtype=float))
+    if ls.shape == (1,) and d != 1:
+        ls = np.full(d, ls[0])
+    if ls.shape != (d,):
+        raise ValueError(f"params['lengthscales'] has shape {ls.shape}, expected ({d},)")
+    out = {"lengthscales": ls.copy()}
+    for key in ("signal_var", "noise_var"):
+        out[key] = float(params[key])
+    vals = np.r_[ls, out["signal_var"], out["noise_var"]]
+    if not np.all(np.isfinite(vals)) or np.any(vals <= 0.0):
+        raise ValueError(f"params must be finite and positive, got {params}")
+    return out
+
+
+def default_params(d: int, y_scale: float = 1.0) -> dict:
+    """Unit lengthscales, signal variance ``y_scale``, noise ``0.01 * y_scale`` (no data yet)."""
+    return {"lengthscales": np.ones(d), "signal_var": y_scale, "noise_var": 0.01 * y_scale}
+
+
+def _y_var(y: np.ndarray) -> float:
+    """Variance of the targets, falling back to their mean square or 1 when degenerate."""
+    v = float(np.var(y)) if len(y) > 1 else 0.0
+    if v <= 0.0:
+        v = float(np.mean(y * y)) if len(y) else 0.0
+    return v if v > 0.0 else 1.0
+
+
+def _spread(X: np.ndarray) -> np.ndarray:
+    """Per-dimension standard deviation of the inputs, 1 where a dimension is constant."""
+    s = X.std(axis=0) if len(X) > 1 else np.ones(X.shape[1])
+    return np.where(s > 0.0, s, 1.0)
+
+
+def init_params(X: np.ndarray, y: np.ndarray) -> dict:
+    """Data-driven start: lengthscales = sqrt(d) * input std (a smooth start that keeps the
+    VFE trace penalty from dominating), signal = var(y), noise = 0.1 var(y)."""
+    vy = _y_var(y)
+    ls = np.sqrt(X.shape[1]) * _spread(X)
+    return {"lengthscales": ls, "signal_var": vy, "noise_var": 0.1 * vy}
+
+
+def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
+    """L-BFGS-B bounds in log space: lengthscales within 1e-3..1e3 of the input spread,
+    signal variance 1e-6..1e4 of var(y), noise variance from ``max(1e-6 var(y), 1e-10)`` to
+    ``10 var(y)``."""
+    s, vy = _spread(X), _y_var(y)
+    b = [(float(np.log(1e-3 * si)), float(np.log(1e3 * si))) for si in s]
+    b.append((float(np.log(1e-6 * vy)), float(np.log(1e4 * vy))))
+    b.append((float(np.log(max(1e-6 * vy, ABS_NOISE_FLOOR))), float(np.log(10.0 * vy))))
+    return b
+
+
+def optimize_params(
+    X: np.ndarray,
+    y: np.ndarray,
+    Xa: np.ndarray,
+    params0: dict,
+    kind: str = "vfe",
+    maxiter: int = 100,
+    bounds: list[tuple[float, float]] | None = None,
+    ftol: float = 1e-7,
+) -> tuple[dict, float]:
+    """Maximise the objective over hyperparameters with the active inputs fixed.
+
+    Args:
+        X: Inputs, shape (n, d).
+        y: Targets, shape (n,).
+        Xa: Active inputs, shape (m, d).
+        params0: Starting hyperparameters (clipped into the bounds).
+        kind: ``"vfe"`` or ``"dtc"``.
+        maxiter: L-BFGS-B iteration limit.
+        bounds: Log-space bounds; default :func:`log_bounds`.
+        ftol: L-BFGS-B relative objective-change tolerance.
+
+    Returns:
+        ``(params, objective value)`` at the optimum found.
+    """
+    d = X.shape[1]
+    bounds = log_bounds(X, y) if bounds is None else bounds
+    lo, hi = np.array(bounds).T
+    theta0 = np.clip(pack(params0), lo, hi)
+
+    def negf(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        val, grad = objective_and_grad(theta, X, y, Xa, kind)
+        return -val, -grad
+
+    res = minimize(
+        negf, theta0, jac=True, method="L-BFGS-B", bounds=bounds,
+        options={"maxiter": maxiter, "ftol": ftol, "gtol": 1e-6},
+    )
+    theta = res.x
+    f0 = negf(theta0)[0]
+    if not np.isfinite(res.fun) or res.fun > f0:
+        theta, fun = theta0, f0
+    else:
+        fun = res.fun
+    return unpack(theta, d), float(-fun)

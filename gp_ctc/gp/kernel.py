@@ -1,0 +1,111 @@
+"""ARD squared-exponential (RBF) kernel, its diagonal and its gradients w.r.t. log-parameters."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rbf", "rbf_diag", "rbf_grad_contract", "rbf_grad_log", "rbf_point", "scaled_sqdist"]
+
+
+def scaled_sqdist(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray) -> np.ndarray:
+    """Squared distances after dividing every input dimension by its lengthscale.
+
+    Uses the expansion ``|a|^2 + |b|^2 - 2 a.b`` on inputs centred at the mean of ``X1``
+    (translation does not change distances, centring limits cancellation).
+
+    Args:
+        X1: Inputs, shape (n1, d).
+        X2: Inputs, shape (n2, d).
+        lengthscales: Positive lengthscales, shape (d,).
+
+    Returns:
+        Non-negative squared scaled distances, shape (n1, n2).
+    """
+    centre = X1.mean(axis=0) if len(X1) else 0.0
+    A = (X1 - centre) / lengthscales
+    B = (X2 - centre) / lengthscales
+    d2 = np.einsum("ij,ij->i", A, A)[:, None] + np.einsum("ij,ij->i", B, B)[None, :]
+    d2 -= 2.0 * (A @ B.T)
+    np.maximum(d2, 0.0, out=d2)
+    return d2
+
+
+def rbf(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: float) -> np.ndarray:
+    """ARD-RBF kernel ``s * exp(-0.5 * sum_d (x_d - x'_d)^2 / l_d^2)``.
+
+    Args:
+        X1: Inputs, shape (n1, d).
+        X2: Inputs, shape (n2, d).
+        lengthscales: Lengthscales ``l``, shape (d,).
+        signal_var: Signal variance ``s``.
+
+    Returns:
+        Kernel matrix, shape (n1, n2).
+    """
+    K = scaled_sqdist(X1, X2, lengthscales)
+    K *= -0.5
+    np.exp(K, out=K)
+    K *= signal_var
+    return K
+
+
+def rbf_diag(X: np.ndarray, signal_var: float) -> np.ndarray:
+    """Diagonal of the ARD-RBF kernel on ``X`` (shape (n, d)): ``signal_var`` repeated, shape (n,)."""
+    return np.full(len(X), float(signal_var))
+
+
+def rbf_grad_log(
+    X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: float
+) -> np.ndarray:
+    """Explicit gradients of the kernel matrix w.r.t. ``[log l_1..log l_d, log s]``.
+
+    Meant for tests and small problems; the objectives use :func:`rbf_grad_contract`.
+
+    Args:
+        X1: Inputs, shape (n1, d).
+        X2: Inputs, shape (n2, d).
+        lengthscales: Lengthscales, shape (d,).
+        signal_var: Signal variance.
+
+    Returns:
+        Gradient tensor, shape (d + 1, n1, n2).
+    """
+    K = rbf(X1, X2, lengthscales, signal_var)
+    diff = (X1[:, None, :] - X2[None, :, :]) / lengthscales
+    grads = [K * diff[:, :, k] ** 2 for k in range(X1.shape[1])]
+    grads.append(K)
+    return np.stack(grads)
+
+
+def rbf_grad_contract(
+    H: np.ndarray, X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray
+) -> np.ndarray:
+    """Contract ``H = G * K`` with the kernel's log-parameter derivatives without n1*n2*d memory.
+
+    With ``dK/dlog l_k = K * (x_k - x'_k)^2 / l_k^2`` and ``dK/dlog s = K`` this returns
+    ``[sum(G * dK/dlog l_k) for k] + [sum(G * dK/dlog s)]`` in O(n1 n2 d).
+
+    Args:
+        H: Elementwise product of the objective's gradient w.r.t. K and K, shape (n1, n2).
+        X1: Inputs of the rows, shape (n1, d).
+        X2: Inputs of the columns, shape (n2, d).
+        lengthscales: Lengthscales, shape (d,).
+
+    Returns:
+        Gradient w.r.t. the log-lengthscales and the log signal variance, shape (d + 1,).
+    """
+    centre = X1.mean(axis=0) if len(X1) else 0.0
+    A = (X1 - centre) / lengthscales
+    B = (X2 - centre) / lengthscales
+    rows, cols = H.sum(axis=1), H.sum(axis=0)
+    g_ls = rows @ (A * A) + cols @ (B * B) - 2.0 * np.einsum("ij,ij->j", A, H @ B)
+    return np.append(g_ls, H.sum())
+
+
+def rbf_point(x: np.ndarray, X: np.ndarray, lengthscales: np.ndarray, signal_var: float) -> np.ndarray:
+    """Kernel between one input ``x`` (d,) and the rows of ``X`` (m, d), shape (m,).
+
+    Direct differences (no expansion), cheap for small m: used by the single-point paths.
+    """
+    diff = (X - x) / lengthscales
+    return signal_var * np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))

@@ -1,0 +1,183 @@
+"""Cholesky factors with jitter fallback, row/column append and delete, rank-one up/downdates."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.linalg import blas, lapack
+
+__all__ = [
+    "CholeskyError",
+    "chol_append",
+    "chol_delete",
+    "chol_rank1",
+    "safe_cholesky",
+    "solve_lower",
+    "solve_lower_t",
+]
+
+
+class CholeskyError(np.linalg.LinAlgError):
+    """A matrix that should be positive definite is not (numerically)."""
+
+
+def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Solve ``L X = B`` for lower-triangular ``L`` (m, m); ``B`` is (m,) or (m, k)."""
+    if L.shape[0] == 0:
+        return np.zeros_like(B, dtype=float)
+    if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
+        # X^T L^T = B^T with B^T Fortran-ordered: no transposing copies of the big operand
+        return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1).T
+    X, info = lapack.dtrtrs(L, B, lower=1)
+    if info != 0:
+        raise CholeskyError(f"triangular solve failed (info={info})")
+    return X
+
+
+def solve_lower_t(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Solve ``L^T X = B`` for lower-triangular ``L`` (m, m); ``B`` is (m,) or (m, k)."""
+    if L.shape[0] == 0:
+        return np.zeros_like(B, dtype=float)
+    if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
+        return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=0).T
+    X, info = lapack.dtrtrs(L, B, lower=1, trans=1)
+    if info != 0:
+        raise CholeskyError(f"triangular solve failed (info={info})")
+    return X
+
+
+def _potrf(A: np.ndarray) -> np.ndarray | None:
+    """Lower Cholesky factor of ``A`` or None when LAPACK reports it is not positive definite."""
+    if A.shape[0] == 0:
+        return np.zeros((0, 0))
+    c, info = lapack.dpotrf(A, lower=1, clean=1)
+    return c if info == 0 else None
+
+
+def safe_cholesky(
+    A: np.ndarray, *, what: str = "K_I", max_tries: int = 12
+) -> tuple[np.ndarray, float]:
+    """Lower Cholesky factor of a symmetric matrix, adding diagonal jitter only if needed.
+
+    Jitter starts at ``1e-10 * mean(diag(A))`` and grows tenfold per failed attempt; a
+    ``RuntimeWarning`` names the matrix and the jitter finally used.
+
+    Args:
+        A: Symmetric positive (semi-)definite matrix, shape (m, m).
+        what: Name of the matrix for the warning.
+        max_tries: Number of jitter levels tried before giving up.
+
+    Returns:
+        ``(L, jitter)`` with ``L @ L.T == A + jitter * I``, L of shape (m, m).
+
+    Raises:
+        CholeskyError: If even the largest jitter does not make ``A`` positive definite.
+    """
+    L = _potrf(A)
+    if L is not None:
+        return L, 0.0
+    scale = float(np.mean(np.diag(A))) if A.shape[0] else 1.0
+    if not np.isfinite(scale) or scale <= 0.0:
+        scale = 1.0
+    jitter = 1e-10 * scale
+    eye = np.eye(A.shape[0])
+    for _ in range(max_tries):
+        L = _potrf(A + jitter * eye)
+        if L is not None:
+            warnings.warn(
+                f"Cholesky factorisation of {what} failed; added jitter {jitter:.3g} to its "
+                "diagonal (near-duplicate inputs or very long lengthscales?)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return L, jitter
+        jitter *= 10.0
+    raise CholeskyError(f"{what} is not positive definite even with jitter {jitter / 10:.3g}")
+
+
+def chol_append(L: np.ndarray, a: np.ndarray, a_new: float) -> np.ndarray:
+    """Cholesky factor of ``[[A, a], [a^T, a_new]]`` from the factor ``L`` of ``A``.
+
+    Args:
+        L: Lower factor of A, shape (m, m).
+        a: New off-diagonal column, shape (m,).
+        a_new: New diagonal element.
+
+    Returns:
+        Lower factor, shape (m + 1, m + 1).
+
+    Raises:
+        CholeskyError: If the Schur complement ``a_new - |L^-1 a|^2`` is not positive.
+    """
+    m = L.shape[0]
+    l_row = solve_lower(L, a)
+    d2 = a_new - float(l_row @ l_row)
+    if not d2 > 0.0:
+        raise CholeskyError(f"appended row makes the matrix indefinite (Schur complement {d2:.3g})")
+    out = np.zeros((m + 1, m + 1))
+    out[:m, :m] = L
+    out[m, :m] = l_row
+    out[m, m] = np.sqrt(d2)
+    return out
+
+
+def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
+    """Factor of ``L L^T + sign * z z^T`` (``sign`` = +1 update, -1 downdate) in O(m^2).
+
+    With ``p = L^-1 z`` the factor is ``L @ T`` where ``T`` (Cholesky of ``I + sign p p^T``) is
+    ``diag(d) + tril(p b^T, -1)``; its coefficients follow from prefix sums of ``p**2`` and the
+    product needs only suffix sums of ``L * p`` along rows, so everything is vectorised.
+
+    Args:
+        L: Lower factor, shape (m, m).
+        z: Update vector, shape (m,).
+        sign: +1.0 or -1.0.
+
+    Returns:
+        Lower factor of the updated matrix, shape (m, m).
+
+    Raises:
+        CholeskyError: If a downdate would make the matrix indefinite.
+    """
+    m = L.shape[0]
+    if m == 0:
+        return L.copy()
+    p = solve_lower(L, z)
+    p2 = p * p
+    inv_a = np.empty(m)
+    inv_a[0] = sign
+    np.cumsum(p2[:-1], out=inv_a[1:])
+    inv_a[1:] += sign
+    t = 1.0 + p2 / inv_a
+    if not np.all(t > 0.0) or not np.all(inv_a != 0.0):
+        raise CholeskyError("rank-one downdate makes the matrix indefinite")
+    d = np.sqrt(t)
+    beta = p / (inv_a * d)
+    Lp = L * p
+    suffix = np.zeros((m, m))
+    np.cumsum(Lp[:, :0:-1], axis=1, out=suffix[:, -2::-1] if m > 1 else suffix[:, :0])
+    out = L * d
+    out += suffix * beta
+    return out
+
+
+def chol_delete(L: np.ndarray, i: int) -> np.ndarray:
+    """Factor of ``A`` with row and column ``i`` removed, from the factor ``L`` of ``A``.
+
+    The trailing block gets a rank-one update with the removed column below the diagonal.
+
+    Args:
+        L: Lower factor, shape (m, m).
+        i: Index to remove.
+
+    Returns:
+        Lower factor, shape (m - 1, m - 1).
+    """
+    m = L.shape[0]
+    out = np.zeros((m - 1, m - 1))
+    out[:i, :i] = L[:i, :i]
+    out[i:, :i] = L[i + 1 :, :i]
+    if i < m - 1:
+        out[i:, i:] = chol_rank1(L[i + 1 :, i + 1 :], L[i + 1 :, i], 1.0)
+    return out

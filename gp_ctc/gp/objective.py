@@ -1,0 +1,106 @@
+"""DTC and VFE (Titsias) log marginal likelihoods with analytic gradients in O(n m^2)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernel import rbf, rbf_grad_contract
+from .linalg import solve_lower, solve_lower_t
+from .posterior import Factors, posterior_factors
+
+__all__ = ["OBJECTIVES", "objective_and_grad", "objective_value"]
+
+OBJECTIVES = ("vfe", "dtc")
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def objective_value(
+    X: np.ndarray, y: np.ndarray, Xa: np.ndarray, params: dict, kind: str = "vfe"
+) -> float:
+    """Objective (higher is better) at fixed hyperparameters and active set.
+
+    ``dtc = log N(y | 0, Q + s2 I)`` with ``Q = V^T V`` via the matrix-determinant lemma:
+    ``-0.5 [(n - m) log s2 + 2 sum log diag L_M + (y.y - beta.beta) / s2 + n log 2 pi]``;
+    ``vfe = dtc - trace(K - Q) / (2 s2)``.
+
+    Args:
+        X: Inputs, shape (n, d).
+        y: Targets, shape (n,).
+        Xa: Active inputs, shape (m, d).
+        params: Hyperparameter dict.
+        kind: ``"vfe"`` or ``"dtc"``.
+
+    Returns:
+        The objective value.
+    """
+    f = posterior_factors(X, y, Xa, params)
+    return _value(f, y, params["signal_var"], params["noise_var"], kind)
+
+
+def _trace_q(f: Factors, sn2: float) -> float:
+    """``trace(V^T V) = trace(L_M L_M^T) - m s2``."""
+    return float(np.einsum("ij,ij->", f.LM, f.LM)) - len(f.LM) * sn2
+
+
+def _value(f: Factors, y: np.ndarray, sf2: float, sn2: float, kind: str) -> float:
+    """Objective from the Nystrom factors (see :func:`objective_value`)."""
+    m, n = f.V.shape
+    quad = (float(y @ y) - float(f.beta @ f.beta)) / sn2
+    logdet = (n - m) * np.log(sn2) + 2.0 * np.sum(np.log(np.diag(f.LM)))
+    val = -0.5 * (logdet + quad + n * _LOG_2PI)
+    if kind == "vfe":
+        val -= (n * sf2 - _trace_q(f, sn2)) / (2.0 * sn2)
+    return float(val)
+
+
+def objective_and_grad(
+    theta: np.ndarray, X: np.ndarray, y: np.ndarray, Xa: np.ndarray, kind: str = "vfe"
+) -> tuple[float, np.ndarray]:
+    """Objective and its gradient w.r.t. ``theta = [log l (d), log s, log s2]``.
+
+    With ``W~ = a a^T - Sigma^-1 (+ I / s2 for VFE)`` and ``a = Sigma^-1 y = (y - mu) / s2``,
+    the derivatives w.r.t. the kernel blocks are ``G_uf = K_I^-1 K_{I,.} W~ =
+    L^-T [(V a) a^T - M^-1 V (+ V / s2)]`` and ``G_uu = -0.5 G_uf K_{.,I} K_I^-1``, assembled
+    from m x m pieces and one m x n product (never an n x n matrix).
+
+    Args:
+        theta: Log-hyperparameters, shape (d + 2,).
+        X: Inputs, shape (n, d).
+        y: Targets, shape (n,).
+        Xa: Active inputs (held fixed), shape (m, d).
+        kind: ``"vfe"`` or ``"dtc"``.
+
+    Returns:
+        ``(value, gradient)``, gradient of shape (d + 2,).
+    """
+    d = X.shape[1]
+    ls, sf2, sn2 = np.exp(theta[:d]), float(np.exp(theta[d])), float(np.exp(theta[d + 1]))
+    f = posterior_factors(X, y, Xa, {"lengthscales": ls, "signal_var": sf2, "noise_var": sn2})
+    V, LM, L = f.V, f.LM, f.L
+    m, n = V.shape
+    c = 1.0 if kind == "vfe" else 0.0
+    value = _value(f, y, sf2, sn2, kind)
+
+    resid = (y - V.T @ solve_lower_t(LM, f.beta)) / sn2  # a = Sigma^-1 y
+    Va = V @ resid
+    LMinv = solve_lower(LM, np.eye(m))
+    Minv = LMinv.T @ LMinv
+    B = -Minv
+    B[np.diag_indices(m)] += c / sn2
+    H = solve_lower_t(L, B) @ V
+    H += np.outer(solve_lower_t(L, Va), resid)
+    H *= f.Kuf  # G_uf * K_uf
+    P = np.outer(Va, Va) + sn2 * Minv
+    P[np.diag_indices(m)] -= 1.0
+    if c:
+        VVt = LM @ LM.T
+        VVt[np.diag_indices(m)] -= sn2
+        P += VVt / sn2
+    Huu = -0.5 * solve_lower_t(L, solve_lower_t(L, P).T)
+    Huu *= rbf(Xa, Xa, ls, sf2)
+    grad = rbf_grad_contract(H, Xa, X, ls) + rbf_grad_contract(Huu, Xa, Xa, ls)
+    if c:
+        grad[d] -= n * sf2 / (2.0 * sn2)
+    d_sn2 = 0.5 * (resid @ resid - (n - m) / sn2 - np.trace(Minv))
+    d_sn2 += c * (n * sf2 - _trace_q(f, sn2)) / (2.0 * sn2**2)
+    return value, np.append(grad, sn2 * d_sn2)

@@ -1,0 +1,247 @@
+"""Online sparse GP over a bounded window: ME insertion, eq.-28 deletion, factor up/downdates.
+
+The state keeps, for the active set I (m points) and a ring buffer W of the last w points,
+``K_uf = K_{I,W}`` (m, w), ``b = K_uf y_W``, ``L = chol(K_I + jitter I)`` and
+``L_A = chol(s2 (K_I + jitter I) + K_uf K_uf^T)``, all maintained without refactorising:
+
+* a new window point is a rank-one update of ``L_A`` (and, when the window is full, the
+  evicted point a rank-one downdate), O(m^2);
+* inserting an active point appends a row/column to ``L`` and ``L_A``, O(w m);
+* deleting an active point removes a row/column (rank-one update of the trailing block), O(m^2)
+  for the factors plus an O(w m) copy of ``K_uf``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+
+from .kernel import rbf, rbf_point
+from .linalg import CholeskyError, chol_append, chol_delete, chol_rank1, solve_lower
+from .posterior import Posterior, posterior_factors
+from .selection import deletion_scores
+
+__all__ = [
+    "OnlineState",
+    "active_deletion_scores",
+    "empty_state",
+    "online_step",
+    "refactor",
+    "state_from_data",
+    "state_posterior",
+]
+
+
+@dataclass
+class OnlineState:
+    """Mutable online statistics (m active points, window capacity w, d inputs)."""
+
+    lengthscales: np.ndarray  # (d,)
+    signal_var: float
+    noise_var: float
+    jitter: float
+    Xa: np.ndarray  # (m, d)
+    ya: np.ndarray  # (m,)
+    ids: np.ndarray  # (m,) int64 global indices of the active points
+    L: np.ndarray  # (m, m)
+    LA: np.ndarray  # (m, m)
+    b: np.ndarray  # (m,)
+    alpha: np.ndarray  # (m,)
+    Kuf: np.ndarray  # (m, w), zero in empty window slots
+    Xw: np.ndarray  # (w, d) ring buffer
+    yw: np.ndarray  # (w,), zero in empty slots
+    valid: np.ndarray  # (w,) bool
+    head: int = 0  # next slot to write
+    count: int = 0  # filled slots
+
+
+def empty_state(d: int, params: dict, window: int) -> OnlineState:
+    """State with no active points and an empty window of capacity ``window``."""
+    return OnlineState(
+        np.asarray(params["lengthscales"], float).copy(),
+        float(params["signal_var"]),
+        float(params["noise_var"]),
+        0.0,
+        np.zeros((0, d)),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        np.zeros((0, 0)),
+        np.zeros((0, 0)),
+        np.zeros(0),
+        np.zeros(0),
+        np.zeros((0, window)),
+        np.zeros((window, d)),
+        np.zeros(window),
+        np.zeros(window, bool),
+    )
+
+
+def refactor(st: OnlineState, params: dict | None = None) -> None:
+    """Recompute every factor from scratch (after re-optimisation or a failed downdate)."""
+    if params is not None:
+        st.lengthscales = np.asarray(params["lengthscales"], float).copy()
+        st.signal_var, st.noise_var = float(params["signal_var"]), float(params["noise_var"])
+    p = {"lengthscales": st.lengthscales, "signal_var": st.signal_var, "noise_var": st.noise_var}
+    m = len(st.ya)
+    st.Kuf = np.zeros((m, len(st.yw)))
+    if m == 0:
+        st.L, st.LA, st.b, st.alpha, st.jitter = (np.zeros((0, 0)), np.zeros((0, 0)),
+                                                  np.zeros(0), np.zeros(0), 0.0)
+        return
+    f = posterior_factors(st.Xw[st.valid], st.yw[st.valid], st.Xa, p)
+    st.Kuf[:, st.valid] = rbf(st.Xa, st.Xw[st.valid], st.lengthscales, st.signal_var)
+    st.L, st.jitter, st.LA = f.L, f.jitter, f.L @ f.LM
+    st.b = st.Kuf @ st.yw
+    _refresh_alpha(st)
+
+
+def state_from_data(
+    Xw: np.ndarray,
+    yw: np.ndarray,
+    Xa: np.ndarray,
+    ya: np.ndarray,
+    ids: np.ndarray,
+    params: dict,
+    window: int,
+) -> OnlineState:
+    """State for recent data (k <= window points, oldest first) and a given active set.
+
+    Args:
+        Xw: Recent inputs, shape (k, d); only the last ``window`` rows are kept.
+        yw: Recent targets, shape (k,).
+        Xa: Active inputs, shape (m, d).
+        ya: Active targets, shape (m,).
+        ids: Global indices of the active points, shape (m,).
+        params: Hyperparameters.
+        window: Window capacity w.
+
+    Returns:
+        A freshly factorised state.
+    """
+    Xw, yw = Xw[-window:], yw[-window:]
+    st = empty_state(Xa.shape[1], params, window)
+    k = len(yw)
+    st.Xw[:k], st.yw[:k], st.valid[:k] = Xw, yw, True
+    st.head, st.count = k % window, k
+    st.Xa, st.ya, st.ids = Xa.copy(), ya.astype(float).copy(), ids.astype(np.int64).copy()
+    refactor(st)
+    return st
+
+
+def _refresh_alpha(st: OnlineState) -> None:
+    """``alpha = A^-1 b`` from the factor ``L_A``."""
+    if len(st.b) == 0:
+        st.alpha = np.zeros(0)
+        return
+    st.alpha, info = lapack.dpotrs(st.LA, st.b, lower=1)
+    if info != 0:
+        raise CholeskyError(f"dpotrs failed (info={info})")
+
+
+def _push(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
+    """Add ``(x, y)`` with kernel column ``k = k_I(x)`` to the window, evicting the oldest."""
+    slot = st.head
+    full = st.count == len(st.yw)
+    if len(k):
+        try:
+            LA = chol_rank1(st.LA, k, 1.0)
+            if full:
+                LA = chol_rank1(LA, st.Kuf[:, slot], -1.0)
+            st.LA = LA
+            ok = True
+        except CholeskyError:
+            ok = False
+        st.b = st.b + k * y - (st.Kuf[:, slot] * st.yw[slot] if full else 0.0)
+        st.Kuf[:, slot] = k
+    st.Xw[slot], st.yw[slot], st.valid[slot] = x, y, True
+    st.head = (slot + 1) % len(st.yw)
+    st.count = min(st.count + 1, len(st.yw))
+    if len(k) and not ok:
+        refactor(st)
+
+
+def _insert(st: OnlineState, x: np.ndarray, y: float, idx: int, min_cond_var: float) -> bool:
+    """Make the (already windowed) point ``x`` active; False if it is (near-)redundant."""
+    sf2, sn2 = st.signal_var, st.noise_var
+    kI = rbf_point(x, st.Xa, st.lengthscales, sf2)
+    l_row = solve_lower(st.L, kI)
+    kjj = sf2 + st.jitter
+    if not kjj - float(l_row @ l_row) > min_cond_var * sf2:
+        return False
+    kW = rbf_point(x, st.Xw, st.lengthscales, sf2)
+    kW[~st.valid] = 0.0
+    try:
+        LA = chol_append(st.LA, st.Kuf @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
+        L = chol_append(st.L, kI, kjj)
+    except CholeskyError:
+        return False
+    st.L, st.LA = L, LA
+    st.b = np.append(st.b, kW @ st.yw)
+    st.Kuf = np.vstack([st.Kuf, kW])
+    st.Xa = np.vstack([st.Xa, x])
+    st.ya = np.append(st.ya, y)
+    st.ids = np.append(st.ids, np.int64(idx))
+    return True
+
+
+def _delete(st: OnlineState, i: int) -> None:
+    """Remove active point ``i`` with Cholesky downdates of ``L`` and ``L_A``."""
+    st.L, st.LA = chol_delete(st.L, i), chol_delete(st.LA, i)
+    st.b = np.delete(st.b, i)
+    st.Kuf = np.delete(st.Kuf, i, axis=0)
+    st.Xa = np.delete(st.Xa, i, axis=0)
+    st.ya, st.ids = np.delete(st.ya, i), np.delete(st.ids, i)
+
+
+def active_deletion_scores(st: OnlineState) -> np.ndarray:
+    """Eq.-28 scores ``|delta_i alpha_i|`` with ``delta_i = |y_i - mu(x_i)|`` (current mean)."""
+    mu_a = st.L @ (st.L.T @ st.alpha) - st.jitter * st.alpha
+    return deletion_scores(st.alpha, np.abs(st.ya - mu_a))
+
+
+def online_step(
+    st: OnlineState,
+    x: np.ndarray,
+    y: float,
+    idx: int,
+    budget: int,
+    threshold: float,
+    min_cond_var: float = 1e-10,
+) -> bool:
+    """One online update; returns whether ``x`` became active.
+
+    The point enters the window; it is inserted when the set is empty or
+    ``|y - mu(x)| > threshold * sqrt(noise_var)`` (and it is not redundant); if the set then
+    exceeds ``budget`` the point with the smallest eq.-28 score is deleted.
+
+    Args:
+        st: State, modified in place.
+        x: Input, shape (d,).
+        y: Target.
+        idx: Global index recorded for the point if it becomes active.
+        budget: Maximum number of active points.
+        threshold: Insertion threshold in units of the noise standard deviation.
+        min_cond_var: Relative floor on the conditional prior variance for insertion.
+
+    Returns:
+        True if the point was inserted.
+    """
+    k = rbf_point(x, st.Xa, st.lengthscales, st.signal_var)
+    err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
+    _push(st, x, y, k)
+    inserted = False
+    if err > threshold * np.sqrt(st.noise_var):
+        inserted = _insert(st, x, y, idx, min_cond_var)
+        if inserted and len(st.ya) > budget:
+            _refresh_alpha(st)
+            _delete(st, int(np.argmin(active_deletion_scores(st))))
+    _refresh_alpha(st)
+    return inserted
+
+
+def state_posterior(st: OnlineState) -> Posterior:
+    """The current predictor (shares arrays with the state; treat as read-only)."""
+    return Posterior(st.Xa, st.lengthscales, st.signal_var, st.noise_var, st.L, st.LA,
+                     st.alpha, st.jitter)

@@ -1,0 +1,374 @@
+"""Sparse GP regression model (projected process / DTC posterior, VFE or DTC objective)."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+from . import hyper
+from ._checks import check_active, check_point, check_X, check_Xy
+from .objective import OBJECTIVES, objective_value
+from .online import OnlineState, empty_state, online_step, refactor, state_from_data, state_posterior
+from .posterior import Posterior, build_posterior, predict_posterior
+from .selection import SELECTIONS, greedy_max_error, random_active
+
+__all__ = ["SparseGP"]
+
+
+class _PointCache(NamedTuple):
+    """Precomputed arrays for :meth:`SparseGP.predict_one` (m active points)."""
+
+    Za: np.ndarray  # (m, d) active inputs divided by the lengthscales
+    inv_ls: np.ndarray  # (d,)
+    P: np.ndarray  # (2m + 1, m): signal_var * [alpha^T; L^-1; noise_std * L_A^-1]
+    m: int
+    signal_var: float
+
+
+class SparseGP:
+    """Sparse GP regression with an ARD-RBF kernel and a projected-process posterior.
+
+    Args:
+        n_active: Active-set size m (the budget for :meth:`update` too). ``None`` means every
+            training point is active in :meth:`fit` and a budget of ``window`` online.
+            ``n_active > n`` in :meth:`fit` raises ``ValueError``.
+        selection: ``"max_error"`` (greedy, eq. 27) or ``"random"``.
+        objective: ``"vfe"`` (Titsias bound) or ``"dtc"`` (eq. 20).
+        optimize: Fit hyperparameters by L-BFGS-B (EM alternation with the selection).
+        params: Hyperparameters ``{"lengthscales", "signal_var", "noise_var"}``: initial
+            values when ``optimize`` else fixed; ``None`` initialises from the data.
+        seed: Seed of ``numpy.random.default_rng`` (random selection, optimisation subsets).
+        window: Online: number of most recent points kept (bounded memory); the online
+            statistics are over this window.
+        reoptimize_every: Online: re-optimise the hyperparameters on the window every this many
+            updates (0 = never; needs ``optimize=True``).
+        insert_threshold: Online: insert a point when ``|y - mu(x)| > insert_threshold *
+            sqrt(noise_var)``.
+        max_em_rounds: Maximum select/optimise rounds in :meth:`fit`.
+        em_tol: Stop EM when the objective improves by less than ``em_tol * max(1, |F|)``.
+        maxiter: L-BFGS-B iterations per EM round.
+        max_opt_points: Optimise hyperparameters on a random subset of at most this many
+            points (selection always uses all); ``None`` = all points.
+        min_auto_points: Online from scratch without ``params``: unit-scale defaults are used
+            until the window holds this many points, then hyperparameters are initialised from
+            the window (and optimised if ``optimize``).
+        refactor_every: Online: recompute the factors from scratch every this many updates
+            (0 = never) to stop rounding errors of the up/downdates from accumulating; the
+            amortised cost is O(w m^2 / refactor_every) per update.
+        min_cond_var: Online: a point is not inserted when its conditional prior variance
+            given the active set is below ``min_cond_var * signal_var`` (near-duplicates;
+            keeps ``K_I`` well conditioned).
+    """
+
+    def __init__(
+        self,
+        n_active: int | None = 50,
+        selection: str = "max_error",
+        objective: str = "vfe",
+        optimize: bool = True,
+        params: dict | None = None,
+        seed: int | None = 0,
+        *,
+        window: int = 1000,
+        reoptimize_every: int = 0,
+        insert_threshold: float = 2.0,
+        max_em_rounds: int = 5,
+        em_tol: float = 1e-4,
+        maxiter: int = 100,
+        max_opt_points: int | None = 20000,
+        min_auto_points: int = 20,
+        refactor_every: int = 1000,
+        min_cond_var: float = 1e-8,
+    ) -> None:
+        if selection not in SELECTIONS:
+            raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        if n_active is not None and (int(n_active) != n_active or n_active < 1):
+            raise ValueError(f"n_active must be a positive integer or None, got {n_active!r}")
+        if window < 1 or reoptimize_every < 0 or insert_threshold < 0 or max_em_rounds < 1:
+            raise ValueError("window >= 1, reoptimize_every >= 0, insert_threshold >= 0 and "
+                             "max_em_rounds >= 1 are required")
+        self.n_active = None if n_active is None else int(n_active)
+        self.selection, self.objective, self.optimize = selection, objective, bool(optimize)
+        self.params, self.seed = params, seed
+        self.window, self.reoptimize_every = int(window), int(reoptimize_every)
+        self.insert_threshold, self.max_em_rounds = float(insert_threshold), int(max_em_rounds)
+        self.em_tol, self.maxiter = float(em_tol), int(maxiter)
+        self.max_opt_points, self.min_auto_points = max_opt_points, int(min_auto_points)
+        self.refactor_every, self.min_cond_var = int(refactor_every), float(min_cond_var)
+        self._reset()
+
+    def _reset(self) -> None:
+        """Forget any fitted or online state."""
+        self.params_: dict | None = None
+        self._active: np.ndarray | None = None
+        self._active_y: np.ndarray | None = None
+        self._post: Posterior | None = None
+        self._online: OnlineState | None = None
+        self._lml: float | None = None
+        self._tail: tuple[np.ndarray, np.ndarray] | None = None
+        self._n_seen = 0
+        self._n_updates = 0
+        self._auto_params = False
+        self._cache: _PointCache | None = None
+        self.d_: int | None = None
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, X, y, active=None) -> SparseGP:
+        """Select the active set and (optionally) the hyperparameters.
+
+        Args:
+            X: Inputs, shape (n, d).
+            y: Targets, shape (n,).
+            active: Optional given active set (indices into X); then no selection is done.
+
+        Returns:
+            self.
+        """
+        X, y = check_Xy(X, y)
+        n, d = X.shape
+        self._reset()
+        self.d_ = d
+        rng = np.random.default_rng(self.seed)
+        params = hyper.init_params(X, y) if self.params is None else hyper.check_params(
+            self.params, d)
+        if active is not None:
+            idx = check_active(active, n)
+            if self.optimize:
+                Xo, yo = self._opt_subset(X, y, rng)
+                params, _ = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
+                                                  self.maxiter, hyper.log_bounds(X, y))
+        else:
+            m = n if self.n_active is None else self.n_active
+            if m > n:
+                raise ValueError(f"n_active={m} exceeds the number of training points n={n}; "
+                                 "pass n_active=None to make every point active")
+            idx, params = self._select_and_optimize(X, y, m, params, rng)
+        self.params_ = params
+        self._active, self._active_y = idx, y[idx].copy()
+        self._post = build_posterior(X, y, X[idx], params)
+        self._lml = objective_value(X, y, X[idx], params, self.objective)
+        self._tail = (X[-self.window:].copy(), y[-self.window:].copy())
+        self._n_seen = n
+        return self
+
+    def _opt_subset(self, X, y, rng) -> tuple[np.ndarray, np.ndarray]:
+        """At most ``max_opt_points`` random rows for hyperparameter optimisation."""
+        if self.max_opt_points is None or len(X) <= self.max_opt_points:
+            return X, y
+        sub = np.sort(rng.choice(len(X), size=self.max_opt_points, replace=False))
+        return X[sub], y[sub]
+
+    def _select(self, X, y, m, params, rng) -> np.ndarray:
+        """Active set of size m under the given hyperparameters."""
+        if m == len(X):
+            return np.arange(len(X), dtype=np.int64)
+        if self.selection == "random":
+            return random_active(len(X), m, rng)
+        return greedy_max_error(X, y, params, m).active
+
+    def _select_and_optimize(self, X, y, m, params, rng) -> tuple[np.ndarray, dict]:
+        """EM alternation: select with fixed hyperparameters, optimise with the set fixed."""
+        idx = self._select(X, y, m, params, rng)
+        if not self.optimize:
+            return idx, params
+        Xo, yo = self._opt_subset(X, y, rng)
+        bounds = hyper.log_bounds(X, y)
+        params, best = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
+                                             self.maxiter, bounds)
+        if self.selection == "random" or m == len(X):
+            return idx, params
+        for _ in range(self.max_em_rounds - 1):
+            new_idx = self._select(X, y, m, params, rng)
+            new_params, val = hyper.optimize_params(Xo, yo, X[new_idx], params, self.objective,
+                                                    self.maxiter, bounds)
+            improved = val - best
+            if improved > 0:
+                idx, params, best = new_idx, new_params, val
+            if improved < self.em_tol * max(1.0, abs(best)):
+                break
+        return idx, params
+
+    # --------------------------------------------------------------- prediction
+    def _posterior(self) -> Posterior:
+        """Current predictor, raising if there is none."""
+        if self._online is not None:
+            return state_posterior(self._online)
+        if self._post is None:
+            raise RuntimeError("SparseGP is not fitted: call fit(X, y) or update(x, y) first")
+        return self._post
+
+    def predict(self, Xs, return_std: bool = False):
+        """Posterior mean (and std of the latent f, noise excluded) at test inputs.
+
+        Args:
+            Xs: Test inputs, shape (ns, d).
+            return_std: Also return the standard deviation.
+
+        Returns:
+            ``mean`` of shape (ns,), or ``(mean, std)``.
+        """
+        post = self._posterior()
+        Xs = check_X(Xs, "Xs", self.d_)
+        mean, var = predict_posterior(post, Xs, return_std)
+        return (mean, np.sqrt(var)) if return_std else mean
+
+    def _build_cache(self) -> _PointCache:
+        """Triangular inverses and weights for the single-point fast path."""
+        post = self._posterior()
+        m = len(post.alpha)
+        P = np.empty((2 * m + 1, m))
+        if m:
+            P[0] = post.alpha
+            P[1 : m + 1] = lapack.dtrtri(post.L, lower=1)[0]
+            P[m + 1 :] = math.sqrt(post.noise_var) * lapack.dtrtri(post.LA, lower=1)[0]
+        P *= post.signal_var
+        inv_ls = 1.0 / post.lengthscales
+        self._cache = _PointCache(post.Xa * inv_ls, inv_ls, P, m, post.signal_var)
+        return self._cache
+
+    def predict_one(self, x) -> tuple[float, float]:
+        """Fast mean and latent std at one input ``x`` of shape (d,) (about 10 us at m = 50).
+
+        Uses precomputed triangular inverses (rebuilt lazily after fit/update), so it agrees
+        with :meth:`predict` to rounding error on well-conditioned problems.
+        """
+        c = self._cache if self._cache is not None else self._build_cache()
+        x = check_point(x, self.d_)
+        if c.m == 0:
+            return 0.0, math.sqrt(c.signal_var)
+        diff = c.Za - x * c.inv_ls
+        v = c.P @ np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
+        a, b = v[1 : c.m + 1], v[c.m + 1 :]
+        var = c.signal_var - a @ a + b @ b
+        return float(v[0]), math.sqrt(var) if var > 0.0 else 0.0
+
+    # ------------------------------------------------------------------- online
+    def update(self, x, y) -> bool:
+        """Online update with one point (works on fitted and never-fitted models).
+
+        The point joins the window of the ``window`` most recent points; it becomes active
+        when ``|y - mu(x)| > insert_threshold * sqrt(noise_var)`` (or the set is empty); above
+        the ``n_active`` budget the active point with the smallest eq.-28 score
+        ``|delta_i alpha_i|`` (``delta_i = |y_i - mu(x_i)|``) is deleted. Every
+        ``reoptimize_every`` updates the hyperparameters are re-optimised on the window.
+
+        Args:
+            x: Input, shape (d,).
+            y: Target (scalar).
+
+        Returns:
+            True if the point was inserted into the active set.
+        """
+        if self.d_ is None:
+            self.d_ = int(np.asarray(x).reshape(-1).shape[0])
+        x = check_point(x, self.d_)
+        y = float(y)
+        if not math.isfinite(y):
+            raise ValueError("y contains NaN or inf")
+        if self._online is None:
+            self._start_online()
+        budget = self.window if self.n_active is None else self.n_active
+        inserted = online_step(self._online, x, y, self._n_seen, budget, self.insert_threshold,
+                               self.min_cond_var)
+        self._n_seen += 1
+        self._n_updates += 1
+        self._cache = None
+        if not self._maybe_reoptimize() and self.refactor_every and (
+            self._n_updates % self.refactor_every == 0
+        ):
+            refactor(self._online)
+        return inserted
+
+    def _start_online(self) -> None:
+        """Online state from the fitted model's last window of data, or from nothing."""
+        if self._post is not None:
+            Xt, yt = self._tail
+            ids = self._active
+            ya = self._active_y
+            self._online = state_from_data(Xt, yt, self._post.Xa, ya, ids, self.params_,
+                                           self.window)
+            return
+        if self.params is not None:
+            self.params_ = hyper.check_params(self.params, self.d_)
+        else:
+            self.params_ = hyper.default_params(self.d_)
+            self._auto_params = True
+        self._online = empty_state(self.d_, self.params_, self.window)
+
+    def _maybe_reoptimize(self) -> bool:
+        """Initialise (auto mode) or re-optimise the hyperparameters on the window; returns
+        whether it did (the factors are then rebuilt)."""
+        st = self._online
+        due = self.reoptimize_every and self._n_updates % self.reoptimize_every == 0
+        auto = self._auto_params and st.count >= self.min_auto_points
+        if not (due and self.optimize) and not auto:
+            return False
+        Xw, yw = self._window_data()
+        params = hyper.init_params(Xw, yw) if auto else self.params_
+        if self.optimize and len(st.ya):
+            params, _ = hyper.optimize_params(Xw, yw, st.Xa, params, self.objective,
+                                              self.maxiter, hyper.log_bounds(Xw, yw))
+        self._auto_params = False
+        self.params_ = params
+        refactor(st, params)
+        return True
+
+    def _window_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """Window contents oldest first, shapes (k, d), (k,)."""
+        st = self._online
+        order = (np.arange(st.count) + (st.head - st.count)) % len(st.yw)
+        return st.Xw[order].copy(), st.yw[order].copy()
+
+    # -------------------------------------------------------------------- state
+    @property
+    def active_(self) -> np.ndarray:
+        """Indices of the active points in insertion order (online points continue the
+        numbering after the fitted data: the k-th point ever seen has index k - 1)."""
+        if self._online is not None:
+            return self._online.ids.copy()
+        if self._active is None:
+            raise RuntimeError("SparseGP is not fitted: no active set yet")
+        return self._active.copy()
+
+    @property
+    def active_X_(self) -> np.ndarray:
+        """Inputs of the active points, shape (m, d)."""
+        return self._posterior().Xa.copy()
+
+    def log_marginal_likelihood(self) -> float:
+        """Objective value (``objective``) at the fitted state; after online updates, on the
+        window data with the current active set."""
+        if self._online is not None:
+            Xw, yw = self._window_data()
+            if len(yw) == 0 or len(self._online.ya) == 0:
+                raise RuntimeError("no window data yet: nothing to evaluate")
+            return objective_value(Xw, yw, self._online.Xa, self.params_, self.objective)
+        if self._lml is None:
+            raise RuntimeError("SparseGP is not fitted: call fit(X, y) first")
+        return self._lml
+
+    # ---------------------------------------------------------------------- io
+    def save(self, path) -> None:
+        """Write the model to a versioned ``.npz`` file (written whole or not at all)."""
+        from .io import save_model
+
+        save_model(self, path)
+
+    @classmethod
+    def load(cls, path) -> SparseGP:
+        """Read a model written by :meth:`save`; predictions round-trip bit for bit.
+
+        Raises:
+            ValueError: If the file is not such a model or has an unknown format version.
+        """
+        from .io import load_model
+
+        model = load_model(path)
+        if not isinstance(model, cls):
+            raise ValueError(f"{path}: holds a {type(model).__name__}, not a {cls.__name__}")
+        return model
