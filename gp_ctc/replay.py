@@ -158,6 +158,9 @@ def _tube(points: np.ndarray, radius: float, sides: int = 6) -> mg.TriangularMes
     if pts.shape[0] < 2:
         pts = np.vstack([pts[:1], pts[:1] + [1e-6, 0.0, 0.0]])
     tangent = np.gradient(pts, axis=0)
+    forward = np.vstack([np.diff(pts, axis=0), pts[-1:] - pts[-2:-1]])  # nonzero: deduplicated
+    cusp = np.linalg.norm(tangent, axis=1) < 1e-9 * np.linalg.norm(forward, axis=1)  # reversal
+    tangent[cusp] = forward[cusp]
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
     ref = np.where(np.abs(tangent[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
     u = np.cross(tangent, ref)
