@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from gp_reference import dense_kernel
 
 from gp_ctc.gp.kernel import rbf, rbf_grad_contract, rbf_grad_log, rbf_point
 from gp_ctc.gp.linalg import CholeskyError, chol_append, chol_delete, chol_rank1, safe_cholesky
-
-from gp_reference import dense_kernel
 
 
 def _inputs(seed=0, n1=7, n2=9, d=3):
