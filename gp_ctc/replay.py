@@ -208,7 +208,7 @@ def _camera_distance(points: np.ndarray, centre: np.ndarray, view: np.ndarray) -
 
     A point at ``rel`` from the centre is inside the frustum if its offsets along the
     camera's up and right axes stay within tan(fov/2) of its depth; the smallest such
-    distance over all points, plus a 5 % margin.
+    distance over all points, plus a 10 % margin.
     """
     right = np.cross(-view, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
@@ -217,7 +217,7 @@ def _camera_distance(points: np.ndarray, centre: np.ndarray, view: np.ndarray) -
     tan_v = math.tan(math.radians(_CAMERA_FOV) / 2.0)
     tan_h = tan_v * _ASPECT
     need = rel @ view + np.maximum(np.abs(rel @ up) / tan_v, np.abs(rel @ right) / tan_h)
-    return 1.05 * float(need.max()) + 1e-3
+    return 1.1 * float(need.max()) + 1e-3
 
 
 def _frame_camera(rec: SceneRecorder, points: np.ndarray) -> np.ndarray:
@@ -225,8 +225,8 @@ def _frame_camera(rec: SceneRecorder, points: np.ndarray) -> np.ndarray:
 
     The orbit controls of this meshcat (three.js r129) always look at the scene origin and
     ignore a translated ``/Cameras/default``, so that node is set to the identity and the
-    content moves instead: ``/replay`` (the whole replay), ``/Grid`` and ``/Axes`` are
-    translated by minus the centre of the points' bounding box. The camera object (in the
+    content moves instead: ``/replay`` (the whole replay) and ``/Axes`` are translated by
+    minus the centre of the points' bounding box. The camera object (in the
     y-up ``rotated`` frame) sits along ``_VIEW_DIR`` at a distance that fits every point.
 
     Returns:
@@ -236,15 +236,36 @@ def _frame_camera(rec: SceneRecorder, points: np.ndarray) -> np.ndarray:
     centre = 0.5 * (lo + hi)
     view = _VIEW_DIR / np.linalg.norm(_VIEW_DIR)
     offset = view * max(_camera_distance(points, centre, view), 0.2)
-    floor = min(0.0, float(lo[2]) - 0.02 * float(np.linalg.norm(hi - lo)))
     rec.set_transform("/replay", _translation(-centre))
     rec.set_transform("/Axes", _translation(-centre))
-    rec.set_transform("/Grid", _translation(np.array([0.0, 0.0, floor]) - centre))
     rec.set_transform("/Cameras/default", np.eye(4))
     camera = [float(offset[0]), float(offset[2]), float(-offset[1])]  # z-up -> y-up frame
     rec.set_property("/Cameras/default/rotated/<object>", "position", camera)
     rec.set_property("/Cameras/default/rotated/<object>", "fov", _CAMERA_FOV)
+    _floor_grid(rec, points, centre, float(np.hypot(offset[0], offset[1])))
     return centre
+
+
+def _floor_grid(rec: SceneRecorder, points: np.ndarray, centre: np.ndarray, reach: float) -> None:
+    """A floor grid under the motion in place of meshcat's 20 m one.
+
+    meshcat's grid lines run far behind the camera, and the software renderer drops lines
+    that cross the camera plane; this grid spans the scene only (at most 90 % of the camera's
+    horizontal distance ``reach`` [m]) with a round spacing, at the lowest point or z = 0.
+    """
+    half = min(1.3 * float(np.abs(points[:, :2] - centre[:2]).max()) + 1e-3, 0.9 * reach)
+    step = next(s for s in (0.05, 0.1, 0.2, 0.25, 0.5, 1.0, 2.0, 5.0, 10.0) if half / s <= 8)
+    n = int(half // step)
+    z = min(0.0, float(points[:, 2].min()))
+    ticks = np.arange(-n, n + 1) * step
+    cx, cy = np.round(centre[:2] / step) * step
+    segs = []
+    for k in ticks:
+        segs += [[cx + k, cy - n * step, z], [cx + k, cy + n * step, z]]
+        segs += [[cx - n * step, cy + k, z], [cx + n * step, cy + k, z]]
+    lines = mg.PointsGeometry(np.asarray(segs, dtype=np.float32).T)
+    rec.set_object("/replay/floor", mg.LineSegments(lines, mg.LineBasicMaterial(color=0x9AA3B5)))
+    rec.set_property("/Grid", "visible", False)
 
 
 def _translation(p: np.ndarray) -> np.ndarray:
