@@ -29,6 +29,7 @@ from gp_ctc.trajectory import QuinticSegment, Trajectory  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 REPEATS = 3
+SEEK = "t => { viewer.animator.play(); viewer.animator.pause(); viewer.animator.seek(t); }"
 ARM_MOTIONS = {  # start, end [rad] of a 3 s quintic move
     "ur5": ([0.0, -1.3, 1.6, -1.9, -1.57, 0.0], [1.6, -0.7, 0.6, -1.2, -1.0, 1.0]),
     "panda": ([0.0, -0.5, 0.0, -2.3, 0.0, 1.8, 0.8], [1.2, 0.3, 0.4, -1.4, 0.3, 1.6, 1.6]),
@@ -104,15 +105,14 @@ def screenshots(pages: dict[str, tuple[Path, float]]) -> None:
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=args)
         page = browser.new_page(viewport={"width": 1280, "height": 720})
-        page.route("**/*", lambda r: r.continue_() if r.request.url.startswith("file:") else r.abort())
+        page.route(
+            "**/*", lambda r: r.continue_() if r.request.url.startswith("file:") else r.abort()
+        )
         for name, png in targets.items():
             path, t = pages[name]
             page.goto(path.resolve().as_uri())
             page.wait_for_function("window.replayReady === true", timeout=60_000)
-            page.evaluate(
-                "t => { viewer.animator.play(); viewer.animator.pause(); viewer.animator.seek(t); }",
-                t,
-            )
+            page.evaluate(SEEK, t)
             page.wait_for_timeout(400)
             DOCS.mkdir(exist_ok=True)
             page.screenshot(path=str(DOCS / png))

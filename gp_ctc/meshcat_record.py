@@ -15,7 +15,7 @@ from meshcat import commands, geometry
 from meshcat.animation import Animation
 from meshcat.path import Path as MeshcatPath
 
-__all__ = ["MeshFile", "SceneRecorder", "viewer_script"]
+__all__ = ["MeshFile", "SceneRecorder", "tube_geometry", "viewer_script"]
 
 _VIEWER_JS = Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
 
@@ -172,3 +172,30 @@ class SceneRecorder:
             tmp.write(text)
         os.replace(tmp.name, path)
         return path
+
+
+def tube_geometry(
+    points: np.ndarray, radius: float, sides: int = 6
+) -> geometry.TriangularMeshGeometry:
+    """A tube of ``radius`` [m] around a polyline ``points`` (n, 3): visible at any DPI."""
+    pts = points[np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9]]
+    if pts.shape[0] < 2:
+        pts = np.vstack([pts[:1], pts[:1] + [1e-6, 0.0, 0.0]])
+    tangent = np.gradient(pts, axis=0)
+    forward = np.vstack([np.diff(pts, axis=0), pts[-1:] - pts[-2:-1]])  # nonzero: deduplicated
+    cusp = np.linalg.norm(tangent, axis=1) < 1e-9 * np.linalg.norm(forward, axis=1)  # reversal
+    tangent[cusp] = forward[cusp]
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
+    ref = np.where(np.abs(tangent[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(tangent, ref)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(tangent, u)
+    ang = 2.0 * np.pi * np.arange(sides) / sides
+    ring = np.cos(ang)[None, :, None] * u[:, None] + np.sin(ang)[None, :, None] * v[:, None]
+    verts = (pts[:, None, :] + radius * ring).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(pts.shape[0] - 1), np.arange(sides), indexing="ij")
+    a, b = i * sides + j, i * sides + (j + 1) % sides
+    faces = np.concatenate(
+        [np.stack([a, b, b + sides], -1), np.stack([a, b + sides, a + sides], -1)]
+    )
+    return geometry.TriangularMeshGeometry(verts, faces.reshape(-1, 3))

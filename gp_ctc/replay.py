@@ -14,7 +14,7 @@ from meshcat import geometry as mg
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.path import Path as MeshcatPath
 
-from .meshcat_record import MeshFile, SceneRecorder
+from .meshcat_record import MeshFile, SceneRecorder, tube_geometry
 from .robot import RobotModel
 
 __all__ = ["EXECUTED_COLOR", "DESIRED_COLOR", "export_replay", "export_rollout_replay"]
@@ -152,29 +152,6 @@ def _material(color: int, opacity: float) -> mg.MeshPhongMaterial:
     return mg.MeshPhongMaterial(color=color)
 
 
-def _tube(points: np.ndarray, radius: float, sides: int = 6) -> mg.TriangularMeshGeometry:
-    """A tube of ``radius`` [m] around a polyline ``points`` (n, 3): visible at any DPI."""
-    pts = points[np.r_[True, np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9]]
-    if pts.shape[0] < 2:
-        pts = np.vstack([pts[:1], pts[:1] + [1e-6, 0.0, 0.0]])
-    tangent = np.gradient(pts, axis=0)
-    forward = np.vstack([np.diff(pts, axis=0), pts[-1:] - pts[-2:-1]])  # nonzero: deduplicated
-    cusp = np.linalg.norm(tangent, axis=1) < 1e-9 * np.linalg.norm(forward, axis=1)  # reversal
-    tangent[cusp] = forward[cusp]
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
-    ref = np.where(np.abs(tangent[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    u = np.cross(tangent, ref)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(tangent, u)
-    ang = 2.0 * np.pi * np.arange(sides) / sides
-    ring = np.cos(ang)[None, :, None] * u[:, None] + np.sin(ang)[None, :, None] * v[:, None]
-    verts = (pts[:, None, :] + radius * ring).reshape(-1, 3)
-    i, j = np.meshgrid(np.arange(pts.shape[0] - 1), np.arange(sides), indexing="ij")
-    a, b = i * sides + j, i * sides + (j + 1) % sides
-    faces = np.concatenate([np.stack([a, b, b + sides], -1), np.stack([a, b + sides, a + sides], -1)])
-    return mg.TriangularMeshGeometry(verts, faces.reshape(-1, 3))
-
-
 # ---------------------------------------------------------------------------- scene
 def _track_clip(poses: np.ndarray, keys: np.ndarray, fps: float) -> AnimationClip:
     """Clip of position and quaternion tracks from poses (F, 4, 4) at frame numbers ``keys``."""
@@ -274,7 +251,9 @@ def _translation(p: np.ndarray) -> np.ndarray:
     return out
 
 
-def _caption(robot: RobotModel, title: str, duration: float, fps: float, desired: bool, ghost: bool) -> str:
+def _caption(
+    robot: RobotModel, title: str, duration: float, fps: float, desired: bool, ghost: bool
+) -> str:
     """Overlay caption HTML (escaped): title, arm, duration, colour legend."""
     head = html.escape(title or f"{robot.name} replay")
     info = html.escape(f"{robot.name} · {duration:.2f} s at {fps:g} fps (real time)")
@@ -347,6 +326,20 @@ def _add_marker(rec, anim, node: str, points, keys, fps: float, radius: float, c
     anim.clips[_mc_path(node)] = AnimationClip(tracks={"position": track}, fps=fps)
 
 
+def _add_desired(rec, anim, shapes, desired: _Motion, keys, fps, radius, ghost) -> bool:
+    """Ghost arm (if wanted), desired tip path and target marker; returns whether a ghost."""
+    ghost = _want_ghost(ghost, shapes)
+    if ghost:
+        tint = (DESIRED_COLOR, GHOST_OPACITY)
+        _add_arm(rec, anim, "/replay/ghost", shapes, desired.poses, keys, fps, tint)
+    # A wider translucent tube: the executed (orange) path stays visible inside it.
+    tube = tube_geometry(desired.tip_path, 1.7 * radius)
+    rec.set_object("/replay/desired_tip_path", tube, _material(DESIRED_COLOR, 0.45))
+    marker = "/replay/target"
+    _add_marker(rec, anim, marker, desired.tip_frames, keys, fps, 2.2 * radius, DESIRED_COLOR)
+    return ghost
+
+
 def export_replay(
     robot: RobotModel,
     t: np.ndarray,
@@ -400,21 +393,15 @@ def export_replay(
 
     rec, anim = SceneRecorder(), Animation(default_framerate=fps)
     _add_arm(rec, anim, "/replay/executed", shapes, executed.poses, keys, fps)
-    tube = _tube(executed.tip_path, radius)
+    tube = tube_geometry(executed.tip_path, radius)
     rec.set_object("/replay/executed_tip_path", tube, _material(EXECUTED_COLOR, 1.0))
+    drew_ghost = False
     if desired is not None:
-        ghost = _want_ghost(ghost, shapes)
-        if ghost:
-            tint = (DESIRED_COLOR, GHOST_OPACITY)
-            _add_arm(rec, anim, "/replay/ghost", shapes, desired.poses, keys, fps, tint)
-        # A wider translucent tube: the executed (orange) path stays visible inside it.
-        tube = _tube(desired.tip_path, 1.7 * radius)
-        rec.set_object("/replay/desired_tip_path", tube, _material(DESIRED_COLOR, 0.45))
-        _add_marker(rec, anim, "/replay/target", desired.tip_frames, keys, fps, 2.2 * radius, DESIRED_COLOR)
+        drew_ghost = _add_desired(rec, anim, shapes, desired, keys, fps, radius, ghost)
     _frame_camera(rec, points)
     rec.set_animation(anim, play=True, repetitions=1)
     duration = float(t[-1] - t[0])
-    caption = _caption(robot, title, duration, fps, desired is not None, bool(ghost))
+    caption = _caption(robot, title, duration, fps, desired is not None, drew_ghost)
     return rec.write_html(path, title or f"{robot.name} replay", caption)
 
 

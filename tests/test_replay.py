@@ -32,7 +32,9 @@ def recorded_commands(page: Path) -> list[dict]:
     """The meshcat commands embedded in a replay page, decoded."""
     text = page.read_text(encoding="utf-8")
     block = text[text.index("var packed = [") : text.index("];", text.index("var packed = ["))]
-    return [umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r'"([A-Za-z0-9+/=]+)"', block)]
+    return [
+        umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r'"([A-Za-z0-9+/=]+)"', block)
+    ]
 
 
 def set_object_paths(cmds: list[dict]) -> list[str]:

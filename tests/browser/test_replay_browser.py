@@ -12,6 +12,8 @@ pytestmark = pytest.mark.browser
 
 NEXT_FRAMES = "() => new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))"
 SEEK = "t => { viewer.animator.play(); viewer.animator.pause(); viewer.animator.seek(t); }"
+SHOW_REPLAY = """on => { viewer.scene_tree.find(['replay']).set_property('visible', on);
+  viewer.set_dirty(); }"""
 NODE_POSITION = """path => { const v = new MeshCat.THREE.Vector3();
   viewer.scene_tree.find(path).object.getWorldPosition(v); return v.toArray(); }"""
 
@@ -37,14 +39,10 @@ def seek(page, t: float) -> np.ndarray:
 
 def arm_pixel_fraction(page, before: np.ndarray) -> float:
     """Share of canvas pixels that change when the whole replay is hidden."""
-    page.evaluate(
-        "() => { viewer.scene_tree.find(['replay']).set_property('visible', false); viewer.set_dirty(); }"
-    )
+    page.evaluate(SHOW_REPLAY, False)
     page.evaluate(NEXT_FRAMES)
     after = canvas(page)
-    page.evaluate(
-        "() => { viewer.scene_tree.find(['replay']).set_property('visible', true); viewer.set_dirty(); }"
-    )
+    page.evaluate(SHOW_REPLAY, True)
     return float((np.abs(before - after).max(axis=2) > 24).mean())
 
 

@@ -35,7 +35,10 @@ def test_report_page_images_and_links_resolve(open_page, replays, tmp_path):
                 "title": "Tracking",
                 "text": "Executed vs desired.",
                 "images": ["figs/tip error.png", ("figs/torque.png", "Torques")],
-                "links": [("2R replay", "replays/2r.html"), ("tip error figure", "figs/torque.png")],
+                "links": [
+                    ("2R replay", "replays/2r.html"),
+                    ("tip error figure", "figs/torque.png"),
+                ],
             }
         ],
     )
