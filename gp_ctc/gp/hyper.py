@@ -102,7 +102,7 @@ def optimize_params(
     kind: str = "vfe",
     maxiter: int = 100,
     bounds: list[tuple[float, float]] | None = None,
-    ftol: float = 1e-7,
+    ftol: float = 1e-6,
 ) -> tuple[dict, float]:
     """Maximise the objective over hyperparameters with the active inputs fixed.
 

@@ -33,6 +33,10 @@ def scaled_sqdist(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray) -> n
 def rbf(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: float) -> np.ndarray:
     """ARD-RBF kernel ``s * exp(-0.5 * sum_d (x_d - x'_d)^2 / l_d^2)``.
 
+    The exponent ``log s - |a|^2/2 - |b|^2/2 + a.b`` (scaled inputs centred at the mean of
+    ``X1``) comes out of one matrix product of augmented inputs; it is clipped at ``log s``
+    (distance >= 0) and exponentiated in place.
+
     Args:
         X1: Inputs, shape (n1, d).
         X2: Inputs, shape (n2, d).
@@ -42,10 +46,21 @@ def rbf(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: fl
     Returns:
         Kernel matrix, shape (n1, n2).
     """
-    K = scaled_sqdist(X1, X2, lengthscales)
-    K *= -0.5
+    centre = X1.mean(axis=0) if len(X1) else 0.0
+    A = (X1 - centre) / lengthscales
+    B = (X2 - centre) / lengthscales
+    log_s = float(np.log(signal_var))
+    Aa = np.empty((len(A), A.shape[1] + 2))
+    Aa[:, :-2] = A
+    Aa[:, -2] = log_s - 0.5 * np.einsum("ij,ij->i", A, A)
+    Aa[:, -1] = 1.0
+    Ba = np.empty((len(B), B.shape[1] + 2))
+    Ba[:, :-2] = B
+    Ba[:, -2] = 1.0
+    Ba[:, -1] = -0.5 * np.einsum("ij,ij->i", B, B)
+    K = Aa @ Ba.T
+    np.minimum(K, log_s, out=K)
     np.exp(K, out=K)
-    K *= signal_var
     return K
 
 

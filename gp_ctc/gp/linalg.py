@@ -122,12 +122,16 @@ def chol_append(L: np.ndarray, a: np.ndarray, a_new: float) -> np.ndarray:
     return out
 
 
-def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
-    """Factor of ``L L^T + sign * z z^T`` (``sign`` = +1 update, -1 downdate) in O(m^2).
+_STRICT_LOWER = [np.zeros((0, 0))]  # one cached strictly-lower mask; leading blocks are reused
 
-    With ``p = L^-1 z`` the factor is ``L @ T`` where ``T`` (Cholesky of ``I + sign p p^T``) is
-    ``diag(d) + tril(p b^T, -1)``; its coefficients follow from prefix sums of ``p**2`` and the
-    product needs only suffix sums of ``L * p`` along rows, so everything is vectorised.
+
+def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
+    """Factor of ``L L^T + sign * z z^T`` (``sign`` = +1 update, -1 downdate) in O(m^2) work.
+
+    With ``p = L^-1 z`` the factor is ``L @ T`` where ``T``, the Cholesky factor of
+    ``I + sign p p^T``, is ``diag(d) + tril(p b^T, -1)`` with ``1/a_j = sign + sum_{k<j} p_k^2``,
+    ``d_j = sqrt(1 + a_j p_j^2)`` and ``b_j = a_j p_j / d_j``: everything is vectorised (one
+    triangular solve, prefix sums and one small matrix product, no Python loop).
 
     Args:
         L: Lower factor, shape (m, m).
@@ -145,21 +149,20 @@ def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
         return L.copy()
     p = solve_lower(L, z)
     p2 = p * p
-    inv_a = np.empty(m)
-    inv_a[0] = sign
-    np.cumsum(p2[:-1], out=inv_a[1:])
-    inv_a[1:] += sign
-    t = 1.0 + p2 / inv_a
-    if not np.all(t > 0.0) or not np.all(inv_a != 0.0):
+    inv_a = np.cumsum(p2)
+    inv_a -= p2
+    inv_a += sign
+    t = p2 / inv_a
+    t += 1.0
+    if not t.min() > 0.0:
         raise CholeskyError("rank-one downdate makes the matrix indefinite")
     d = np.sqrt(t)
-    beta = p / (inv_a * d)
-    Lp = L * p
-    suffix = np.zeros((m, m))
-    np.cumsum(Lp[:, :0:-1], axis=1, out=suffix[:, -2::-1] if m > 1 else suffix[:, :0])
-    out = L * d
-    out += suffix * beta
-    return out
+    if _STRICT_LOWER[0].shape[0] < m:
+        _STRICT_LOWER[0] = np.tri(2 * m, 2 * m, -1)
+    T = np.outer(p, p / (inv_a * d))
+    T *= _STRICT_LOWER[0][:m, :m]
+    T.flat[:: m + 1] = d
+    return L @ T
 
 
 def chol_delete(L: np.ndarray, i: int) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Online sparse GP over a bounded window: ME insertion, eq.-28 deletion, factor up/downdates.
 
 The state keeps, for the active set I (m points) and a ring buffer W of the last w points,
-``K_uf = K_{I,W}`` (m, w), ``b = K_uf y_W``, ``L = chol(K_I + jitter I)`` and
+``K_uf = K_{I,W}`` (m, w, in a row buffer), ``b = K_uf y_W``, ``L = chol(K_I + jitter I)`` and
 ``L_A = chol(s2 (K_I + jitter I) + K_uf K_uf^T)``, all maintained without refactorising:
 
 * a new window point is a rank-one update of ``L_A`` (and, when the window is full, the
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from .kernel import rbf, rbf_point
+from .kernel import rbf_point
 from .linalg import CholeskyError, chol_append, chol_delete, chol_rank1, solve_lower
 from .posterior import Posterior, posterior_factors
 from .selection import deletion_scores
@@ -49,7 +49,7 @@ class OnlineState:
     LA: np.ndarray  # (m, m)
     b: np.ndarray  # (m,)
     alpha: np.ndarray  # (m,)
-    Kuf: np.ndarray  # (m, w), zero in empty window slots
+    Kbuf: np.ndarray  # (capacity >= m, w); rows [:m] hold K_uf, zero in empty window slots
     Xw: np.ndarray  # (w, d) ring buffer
     yw: np.ndarray  # (w,), zero in empty slots
     valid: np.ndarray  # (w,) bool
@@ -71,7 +71,7 @@ def empty_state(d: int, params: dict, window: int) -> OnlineState:
         np.zeros((0, 0)),
         np.zeros(0),
         np.zeros(0),
-        np.zeros((0, window)),
+        np.zeros((1, window)),
         np.zeros((window, d)),
         np.zeros(window),
         np.zeros(window, bool),
@@ -85,15 +85,15 @@ def refactor(st: OnlineState, params: dict | None = None) -> None:
         st.signal_var, st.noise_var = float(params["signal_var"]), float(params["noise_var"])
     p = {"lengthscales": st.lengthscales, "signal_var": st.signal_var, "noise_var": st.noise_var}
     m = len(st.ya)
-    st.Kuf = np.zeros((m, len(st.yw)))
+    st.Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), len(st.yw)))
     if m == 0:
         st.L, st.LA, st.b, st.alpha, st.jitter = (np.zeros((0, 0)), np.zeros((0, 0)),
                                                   np.zeros(0), np.zeros(0), 0.0)
         return
     f = posterior_factors(st.Xw[st.valid], st.yw[st.valid], st.Xa, p)
-    st.Kuf[:, st.valid] = rbf(st.Xa, st.Xw[st.valid], st.lengthscales, st.signal_var)
+    st.Kbuf[:m, st.valid] = f.Kuf
     st.L, st.jitter, st.LA = f.L, f.jitter, f.L @ f.LM
-    st.b = st.Kuf @ st.yw
+    st.b = st.Kbuf[:m] @ st.yw
     _refresh_alpha(st)
 
 
@@ -142,19 +142,20 @@ def _refresh_alpha(st: OnlineState) -> None:
 
 def _push(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
     """Add ``(x, y)`` with kernel column ``k = k_I(x)`` to the window, evicting the oldest."""
-    slot = st.head
+    slot, m = st.head, len(k)
     full = st.count == len(st.yw)
-    if len(k):
+    if m:
+        old = st.Kbuf[:m, slot]
         try:
             LA = chol_rank1(st.LA, k, 1.0)
             if full:
-                LA = chol_rank1(LA, st.Kuf[:, slot], -1.0)
+                LA = chol_rank1(LA, old, -1.0)
             st.LA = LA
             ok = True
         except CholeskyError:
             ok = False
-        st.b = st.b + k * y - (st.Kuf[:, slot] * st.yw[slot] if full else 0.0)
-        st.Kuf[:, slot] = k
+        st.b = st.b + k * y - (old * st.yw[slot] if full else 0.0)
+        st.Kbuf[:m, slot] = k
     st.Xw[slot], st.yw[slot], st.valid[slot] = x, y, True
     st.head = (slot + 1) % len(st.yw)
     st.count = min(st.count + 1, len(st.yw))
@@ -162,10 +163,13 @@ def _push(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
         refactor(st)
 
 
-def _insert(st: OnlineState, x: np.ndarray, y: float, idx: int, min_cond_var: float) -> bool:
-    """Make the (already windowed) point ``x`` active; False if it is (near-)redundant."""
+def _insert(
+    st: OnlineState, x: np.ndarray, y: float, kI: np.ndarray, idx: int, min_cond_var: float
+) -> bool:
+    """Make the (already windowed) point ``x`` (with ``kI = k_I(x)``) active; False if it is
+    (near-)redundant."""
     sf2, sn2 = st.signal_var, st.noise_var
-    kI = rbf_point(x, st.Xa, st.lengthscales, sf2)
+    m = len(kI)
     l_row = solve_lower(st.L, kI)
     kjj = sf2 + st.jitter
     if not kjj - float(l_row @ l_row) > min_cond_var * sf2:
@@ -173,14 +177,16 @@ def _insert(st: OnlineState, x: np.ndarray, y: float, idx: int, min_cond_var: fl
     kW = rbf_point(x, st.Xw, st.lengthscales, sf2)
     kW[~st.valid] = 0.0
     try:
-        LA = chol_append(st.LA, st.Kuf @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
+        LA = chol_append(st.LA, st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
         L = chol_append(st.L, kI, kjj)
     except CholeskyError:
         return False
     st.L, st.LA = L, LA
     st.b = np.append(st.b, kW @ st.yw)
-    st.Kuf = np.vstack([st.Kuf, kW])
-    st.Xa = np.vstack([st.Xa, x])
+    if m == len(st.Kbuf):
+        st.Kbuf = np.vstack([st.Kbuf, np.zeros_like(st.Kbuf)])
+    st.Kbuf[m] = kW
+    st.Xa = np.concatenate([st.Xa, x[None, :]])
     st.ya = np.append(st.ya, y)
     st.ids = np.append(st.ids, np.int64(idx))
     return True
@@ -188,11 +194,11 @@ def _insert(st: OnlineState, x: np.ndarray, y: float, idx: int, min_cond_var: fl
 
 def _delete(st: OnlineState, i: int) -> None:
     """Remove active point ``i`` with Cholesky downdates of ``L`` and ``L_A``."""
+    m = len(st.ya)
     st.L, st.LA = chol_delete(st.L, i), chol_delete(st.LA, i)
-    st.b = np.delete(st.b, i)
-    st.Kuf = np.delete(st.Kuf, i, axis=0)
-    st.Xa = np.delete(st.Xa, i, axis=0)
-    st.ya, st.ids = np.delete(st.ya, i), np.delete(st.ids, i)
+    st.Kbuf[i : m - 1] = st.Kbuf[i + 1 : m]
+    st.b, st.Xa, st.ya, st.ids = (np.concatenate([a[:i], a[i + 1 :]])
+                                  for a in (st.b, st.Xa, st.ya, st.ids))
 
 
 def active_deletion_scores(st: OnlineState) -> np.ndarray:
@@ -233,7 +239,7 @@ def online_step(
     _push(st, x, y, k)
     inserted = False
     if err > threshold * np.sqrt(st.noise_var):
-        inserted = _insert(st, x, y, idx, min_cond_var)
+        inserted = _insert(st, x, y, k, idx, min_cond_var)
         if inserted and len(st.ya) > budget:
             _refresh_alpha(st)
             _delete(st, int(np.argmin(active_deletion_scores(st))))
