@@ -5,7 +5,6 @@ from __future__ import annotations
 import base64
 import html
 import os
-import tempfile
 from pathlib import Path
 
 import meshcat
@@ -14,6 +13,8 @@ import umsgpack
 from meshcat import commands, geometry
 from meshcat.animation import Animation
 from meshcat.path import Path as MeshcatPath
+
+from .files import write_text_atomic
 
 __all__ = ["MeshFile", "SceneRecorder", "tube_geometry", "viewer_script"]
 
@@ -163,15 +164,7 @@ class SceneRecorder:
 
     def write_html(self, path: str | os.PathLike, title: str = "", caption_html: str = "") -> Path:
         """Write :meth:`html` to ``path`` atomically (temporary file, then ``os.replace``)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        text = self.html(title, caption_html)
-        with tempfile.NamedTemporaryFile(
-            "w", encoding="utf-8", dir=path.parent, suffix=".html.tmp", delete=False
-        ) as tmp:
-            tmp.write(text)
-        os.replace(tmp.name, path)
-        return path
+        return write_text_atomic(path, self.html(title, caption_html))
 
 
 def tube_geometry(

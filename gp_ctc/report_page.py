@@ -5,13 +5,14 @@ from __future__ import annotations
 import html
 import math
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from numbers import Integral, Real
 from pathlib import Path, PurePosixPath
 from urllib.parse import quote, urlsplit
 
 import numpy as np
+
+from .files import write_text_atomic
 
 __all__ = ["format_cell", "write_report_page"]
 
@@ -199,10 +200,4 @@ def write_report_page(
     path = Path(path)
     table = _table(columns, rows) if columns else ""
     page = _page(str(title), table, [_section(s, i) for i, s in enumerate(sections)])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(
-        "w", encoding="utf-8", dir=path.parent, suffix=".html.tmp", delete=False
-    ) as tmp:
-        tmp.write(page)
-    os.replace(tmp.name, path)
-    return path
+    return write_text_atomic(path, page)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .dataset import ResidualData, features
+from .files import write_text_atomic
 from .gp import SparseGP
 
 __all__ = ["GPResidual"]
@@ -125,9 +125,7 @@ class GPResidual:
             gp.save(folder / f"gp_{j}.npz")
         meta = {"format_version": RESIDUAL_FORMAT, "nv": self.nv, "feature": self.feature,
                 "n_active": self.n_active, "fit_seconds": self.fit_seconds}
-        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as tmp:
-            json.dump(meta, tmp, indent=2)
-        os.replace(tmp.name, folder / "residual.json")
+        write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
         return folder
 
     @classmethod

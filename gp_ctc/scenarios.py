@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ import numpy as np
 
 from .arms import ArmPair, load_arm_pair, reference_trajectory
 from .control import ComputedTorque, default_gains
+from .files import write_text_atomic
 from .plots import plot_tracking
 from .progress import QUIET, Progress
 from .simulation import Rollout, simulate, tracking_metrics
@@ -147,13 +147,7 @@ def _fl_mismatch(arms: ArmPair, config: RunConfig, progress: Progress) -> Scenar
 
 def write_json(path: str | os.PathLike, payload: dict) -> Path:
     """Write JSON whole or not at all (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, suffix=".tmp", delete=False) as tmp:
-        json.dump(payload, tmp, indent=2, allow_nan=False)
-        tmp.write("\n")
-    os.replace(tmp.name, path)
-    return path
+    return write_text_atomic(path, json.dumps(payload, indent=2, allow_nan=False) + "\n")
 
 
 def _metrics(name: str, config: RunConfig, arms: ArmPair, result: ScenarioResult, wall: float):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
@@ -13,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .files import atomic_output
 from .robot import RobotModel
 from .trajectory import Trajectory
 
@@ -76,10 +76,8 @@ class Rollout:
         }
         arrays["meta_json"] = np.array(json.dumps(self.meta))
         arrays["format_version"] = np.array(ROLLOUT_FORMAT)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz.tmp", delete=False) as tmp:
-            np.savez_compressed(tmp, **arrays)
-        os.replace(tmp.name, path)
+        with atomic_output(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
         return path
 
     @classmethod

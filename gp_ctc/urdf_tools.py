@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import yourdfpy
 from lxml import etree
+
+from .files import atomic_output
 
 __all__ = [
     "LinkPerturbation",
@@ -245,15 +246,8 @@ def perturb_urdf(
             _perturb_link(urdf, link_name, change)
         except URDFError as exc:
             raise URDFError(f"{src}: {exc}") from exc
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=dst.parent, suffix=".urdf.tmp", delete=False) as tmp:
-        tmp_name = tmp.name
-    try:
-        urdf.write_xml_file(tmp_name)
-        os.replace(tmp_name, dst)
-    finally:
-        if os.path.exists(tmp_name):
-            os.unlink(tmp_name)
+    with atomic_output(dst) as tmp:
+        urdf.write_xml_file(str(tmp))
     return dst
 
 
