@@ -75,8 +75,24 @@ def bench_sparse(X, y, Xs, ys, m: int, selection: str = "max_error") -> dict:
     return {"fit_s": t, "smse": smse(gp.predict(Xs), ys), "gp": gp}
 
 
-def bench_latency(gp: SparseGP, Xs: np.ndarray, X: np.ndarray, y: np.ndarray) -> dict:
-    """predict_one median, batch predict median, update medians (steady state)."""
+def _update_times(gp: SparseGP, X: np.ndarray, y: np.ndarray, predict: bool = False):
+    """Per-call seconds of ``update`` (optionally followed by ``predict_one``) and insert flags."""
+    ts, ins = np.empty(len(y)), np.zeros(len(y), bool)
+    for i in range(len(y)):
+        t0 = time.perf_counter()
+        ins[i] = gp.update(X[i], y[i])
+        if predict:
+            gp.predict_one(X[i])
+        ts[i] = time.perf_counter() - t0
+    return ts, ins
+
+
+def _median_us(ts: np.ndarray) -> float:
+    return float(np.median(ts) * 1e6) if len(ts) else float("nan")
+
+
+def bench_latency(gp: SparseGP, Xs: np.ndarray) -> dict:
+    """predict_one median, batch predict median, update medians (steady state, budget full)."""
     out = {}
     ts = np.empty(20000)
     for i in range(len(ts)):
@@ -84,30 +100,21 @@ def bench_latency(gp: SparseGP, Xs: np.ndarray, X: np.ndarray, y: np.ndarray) ->
         t0 = time.perf_counter()
         gp.predict_one(x)
         ts[i] = time.perf_counter() - t0
-    out["predict_one_us"] = float(np.median(ts) * 1e6)
-    batch = Xs[:10000]
-    tb = [timed(gp.predict, batch, return_std=True)[1] for _ in range(30)]
+    out["predict_one_us"] = _median_us(ts)
+    tb = [timed(gp.predict, Xs[:10000], return_std=True)[1] for _ in range(30)]
     out["batch_ms"] = float(np.median(tb) * 1e3)
-    Xu, yu = make_data(6000, 99)
-    for i in range(1000):  # warm up: window of the fitted model refills with online points
-        gp.update(Xu[i], yu[i])
-    tu, ins = np.empty(5000), np.zeros(5000, bool)
-    for i in range(5000):
-        t0 = time.perf_counter()
-        ins[i] = gp.update(Xu[1000 + i], yu[1000 + i])
-        tu[i] = time.perf_counter() - t0
-    out["update_us"] = float(np.median(tu) * 1e6)
-    out["update_plain_us"] = float(np.median(tu[~ins]) * 1e6) if (~ins).any() else float("nan")
-    out["update_insert_us"] = float(np.median(tu[ins]) * 1e6) if ins.any() else float("nan")
-    out["insert_frac"] = float(ins.mean())
+    Xu, yu = make_data(12000, 99)
+    _update_times(gp, Xu[:1000], yu[:1000])  # warm-up: the window refills with online points
+    tu, ins = _update_times(gp, Xu[1000:6000], yu[1000:6000])
+    out["update_us"], out["insert_frac"] = _median_us(tu), float(ins.mean())
+    out["update_plain_us"], out["update_insert_us"] = _median_us(tu[~ins]), _median_us(tu[ins])
     out["n_active_after"] = len(gp.active_)
-    ts2 = np.empty(5000)
-    for i in range(len(ts2)):  # the control-loop pattern: update, then predict_one
-        t0 = time.perf_counter()
-        gp.update(Xu[i], yu[i])
-        gp.predict_one(Xu[i])
-        ts2[i] = time.perf_counter() - t0
-    out["update_predict_us"] = float(np.median(ts2) * 1e6)
+    out["update_predict_us"] = _median_us(_update_times(gp, Xu[6000:9000], yu[6000:9000],
+                                                        predict=True)[0])
+    gp.insert_threshold = 0.0  # worst case: every point is a candidate for insertion
+    tw, insw = _update_times(gp, Xu[9000:], yu[9000:])
+    out["update_worst_us"], out["worst_insert_frac"] = _median_us(tw), float(insw.mean())
+    out["update_worst_insert_us"] = _median_us(tw[insw])
     return out
 
 
@@ -154,21 +161,10 @@ def _met(ok: bool) -> str:
     return "met" if ok else "**not met**"
 
 
-def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: str) -> str:
-    """Markdown section."""
-    fit = {(r["n"], r["m"]): r["fit_s"] for r in rows}
-    sk, me, rnd, m200 = acc["sklearn"], acc["sparse50"], acc["random50"], acc["sparse200"]
-    t10k, t100k = fit[(10000, 50)], fit[(100000, 200)]
+def _accuracy_lines(acc: dict) -> list[str]:
+    """Table: sparse GP vs sklearn exact GP at n = 2,000."""
+    sk = acc["sklearn"]
     lines = [
-        "## Sparse GP",
-        "",
-        f"Machine: {machine_line()} · load average before the run: {load}",
-        "",
-        "Script: `benchmarks/bench_gp.py`. Data: x uniform on [-2, 2]^6, y = smooth ridge-sine "
-        "target + N(0, 0.1^2); 2,000 held-out noisy test points; SMSE = MSE / var(y_test). "
-        "SparseGP fits run selection + hyperparameters (EM, VFE, L-BFGS-B). One BLAS thread "
-        "for every timing unless stated.",
-        "",
         "### Accuracy and fit time vs scikit-learn exact GP (n = 2,000, same data)",
         "",
         "| model | fit [s] | SMSE | fit time vs sklearn |",
@@ -176,25 +172,18 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         f"| sklearn GaussianProcessRegressor (RBF ARD + White, exact) | {sk['fit_s']:.2f} | "
         f"{sk['smse']:.4f} | 1 |",
     ]
-    for name, r in (("SparseGP m = 50, max_error", me), ("SparseGP m = 50, random", rnd),
-                    ("SparseGP m = 200, max_error", m200)):
+    for name, key in (("SparseGP m = 50, max_error", "sparse50"),
+                      ("SparseGP m = 50, random", "random50"),
+                      ("SparseGP m = 200, max_error", "sparse200")):
+        r = acc[key]
         lines.append(f"| {name} | {r['fit_s']:.2f} | {r['smse']:.4f} | "
                      f"{r['fit_s'] / sk['fit_s']:.3f} (x{sk['fit_s'] / r['fit_s']:.0f} faster) |")
-    lines += [
-        "",
-        "### Fit time scaling (selection + hyperparameters, EM)",
-        "",
-        "| n | m | fit [s] | SMSE |",
-        "| ---: | ---: | ---: | ---: |",
-    ]
-    lines += [f"| {r['n']:,} | {r['m']} | {r['fit_s']:.2f} | {r['smse']:.4f} |" for r in rows]
-    lines += [
-        "",
-        f"Default BLAS threads (OpenBLAS, 2 cores), n = 10,000, m = 50: fit "
-        f"{default_threads['fit_s']:.2f} s.",
-        "",
-        "![fit scaling](gp_scaling.png)",
-        "",
+    return lines
+
+
+def _latency_lines(lat: dict) -> list[str]:
+    """Table: single-point, batch and update latencies."""
+    return [
         "### Latency (m = 50, model fitted on n = 10,000)",
         "",
         "| operation | median |",
@@ -205,10 +194,21 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         f"| update without insertion | {lat['update_plain_us']:.1f} us |",
         f"| update with insertion + eq.-28 deletion | {lat['update_insert_us']:.1f} us |",
         f"| update + predict_one (control-loop tick) | {lat['update_predict_us']:.1f} us |",
+        f"| update, insert_threshold = 0 (all steps) | {lat['update_worst_us']:.1f} us |",
+        f"| update, insert_threshold = 0 (insertions only) | "
+        f"{lat['update_worst_insert_us']:.1f} us |",
         "",
-        f"Insertion rate during the update run: {100 * lat['insert_frac']:.1f} % "
-        f"(threshold 2 noise std); active set stays at {lat['n_active_after']}.",
-        "",
+        f"Insertion rate during the main update run: {100 * lat['insert_frac']:.1f} % "
+        f"(threshold 2 noise std; the rest are rejected by the threshold or as near-redundant, "
+        f"conditional variance < 1e-8 signal_var); with threshold 0: "
+        f"{100 * lat['worst_insert_frac']:.1f} %. Active set stays at {lat['n_active_after']}.",
+    ]
+
+
+def _target_lines(lat: dict, fit: dict) -> list[str]:
+    """Table: the stated targets, met or not."""
+    t10k, t100k = fit[(10000, 50)], fit[(100000, 200)]
+    return [
         "### Targets",
         "",
         "| target | measured | status |",
@@ -221,6 +221,38 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         f"{_met(lat['batch_ms'] <= 20)} |",
         f"| update m = 50 <= 100 us median | {lat['update_us']:.1f} us | "
         f"{_met(lat['update_us'] <= 100)} |",
+    ]
+
+
+def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: str) -> str:
+    """Markdown section."""
+    fit = {(r["n"], r["m"]): r["fit_s"] for r in rows}
+    lines = [
+        "## Sparse GP",
+        "",
+        f"Machine: {machine_line()} · load average before the run: {load}",
+        "",
+        "Script: `benchmarks/bench_gp.py`. Data: x uniform on [-2, 2]^6, y = smooth ridge-sine "
+        "target + N(0, 0.1^2); 2,000 held-out noisy test points; SMSE = MSE / var(y_test). "
+        "SparseGP fits run selection + hyperparameters (EM, VFE, L-BFGS-B). One BLAS thread "
+        "for every timing unless stated.",
+        "",
+        *_accuracy_lines(acc),
+        "",
+        "### Fit time scaling (selection + hyperparameters, EM)",
+        "",
+        "| n | m | fit [s] | SMSE |",
+        "| ---: | ---: | ---: | ---: |",
+        *[f"| {r['n']:,} | {r['m']} | {r['fit_s']:.2f} | {r['smse']:.4f} |" for r in rows],
+        "",
+        f"Default BLAS threads (OpenBLAS, 2 cores), n = 10,000, m = 50: fit "
+        f"{default_threads['fit_s']:.2f} s.",
+        "",
+        "![fit scaling](gp_scaling.png)",
+        "",
+        *_latency_lines(lat),
+        "",
+        *_target_lines(lat, fit),
         "",
         "Hyperparameters of fits with n > 20,000 are optimised on a random subset of 20,000 "
         "points (`max_opt_points`); selection always uses all n points.",
@@ -247,7 +279,7 @@ def main() -> None:
             print(f"  {k}: fit {v['fit_s']:.2f} s, SMSE {v['smse']:.4f}", flush=True)
         print("latency (m = 50)", flush=True)
         gp = bench_sparse(X10k, y10k, Xs, ys, 50)["gp"]
-        lat = bench_latency(gp, make_data(10000, 7)[0], X10k, y10k)
+        lat = bench_latency(gp, make_data(10000, 7)[0])
         print("  ", {k: round(v, 2) for k, v in lat.items()}, flush=True)
         print("scaling", flush=True)
         rows = bench_scaling(Xs, ys)

@@ -180,16 +180,25 @@ def _insert(
         LA = chol_append(st.LA, st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
         L = chol_append(st.L, kI, kjj)
     except CholeskyError:
-        return False
+        # the Schur complement of A lost all its digits to cancellation (very long lengthscales
+        # or a huge signal variance): add the point and rebuild from the stable V / L_M factors
+        _append_point(st, x, y, idx)
+        refactor(st)
+        return True
     st.L, st.LA = L, LA
     st.b = np.append(st.b, kW @ st.yw)
     if m == len(st.Kbuf):
         st.Kbuf = np.vstack([st.Kbuf, np.zeros_like(st.Kbuf)])
     st.Kbuf[m] = kW
+    _append_point(st, x, y, idx)
+    return True
+
+
+def _append_point(st: OnlineState, x: np.ndarray, y: float, idx: int) -> None:
+    """Append input, target and global index of a new active point."""
     st.Xa = np.concatenate([st.Xa, x[None, :]])
     st.ya = np.append(st.ya, y)
     st.ids = np.append(st.ids, np.int64(idx))
-    return True
 
 
 def _delete(st: OnlineState, i: int) -> None:

@@ -83,12 +83,7 @@ def greedy_max_error(
         if not ljj2 > min_cond_var * sf2:
             continue
         ljj = np.sqrt(ljj2)
-        Ut = U[:t]
-        v = (k - Ut.T @ (LM[:t, :t].T @ l_j)) / ljj
-        lM = Ut @ v
-        r = v - Ut.T @ lM
-        dM = np.sqrt(float(v @ v) + sn2 - float(lM @ lM))
-        u = r / dM
+        u, lM, dM = _new_u_row(U[:t], LM[:t, :t], l_j, ljj, k, sn2)
         b = float(u @ y)
         mu += b * u
         U[t], beta[t] = u, b
@@ -101,6 +96,28 @@ def greedy_max_error(
         np.abs(score, out=score)
         score[done] = -1.0
     return GreedyResult(np.array(active, dtype=np.int64), mu, L[:t, :t], LM[:t, :t], beta[:t])
+
+
+def _new_u_row(
+    U: np.ndarray, LM: np.ndarray, l_j: np.ndarray, ljj: float, k: np.ndarray, sn2: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """New row of ``U = L_M^-1 V`` and of ``L_M`` when point j joins the active set.
+
+    Args:
+        U: Current ``L_M^-1 V``, shape (t, n).
+        LM: Current ``chol(V V^T + s2 I)``, shape (t, t).
+        l_j: ``L^-1 k_{I,j}``, shape (t,).
+        ljj: New diagonal element of ``L``.
+        k: Kernel row ``k(x_j, X)``, shape (n,).
+        sn2: Noise variance.
+
+    Returns:
+        ``(u, l_M, d_M)``: new U row (n,), new L_M row (t,) and diagonal element.
+    """
+    v = (k - U.T @ (LM.T @ l_j)) / ljj  # new row of V, using V = L_M U
+    lM = U @ v  # = L_M^-1 V v
+    dM = np.sqrt(float(v @ v) + sn2 - float(lM @ lM))
+    return (v - U.T @ lM) / dM, lM, dM
 
 
 def deletion_scores(alpha: np.ndarray, delta: np.ndarray) -> np.ndarray:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from gp_reference import smooth_data
 
-from gp_ctc.gp import SparseGP
+from gp_ctc.gp import SparseGP, online
+from gp_ctc.gp.online import refactor as _refactor
 from gp_ctc.gp.online import state_posterior
 from gp_ctc.gp.posterior import build_posterior, predict_posterior
 
@@ -88,3 +89,21 @@ def test_prediction_of_empty_online_model_is_the_prior():
     gp.update(np.zeros(2), 0.5)
     mean, std = gp.predict_one(np.array([5.0, 5.0]))
     assert abs(mean) < 1e-6 and abs(std - 1.0) < 1e-6
+
+
+def test_ill_conditioned_insertions_fall_back_to_a_stable_rebuild(monkeypatch):
+    """With huge signal variance / long lengthscales insertions still happen and stay exact."""
+    calls = []
+    monkeypatch.setattr(online, "refactor", lambda st, p=None: calls.append(1) or
+                        _refactor(st, p))
+    X, y = smooth_data(1500, 3, 9)
+    p = {"lengthscales": np.array([15.0, 40.0, 900.0]), "signal_var": 1e4, "noise_var": 0.02}
+    gp = SparseGP(n_active=20, params=p, window=400, refactor_every=0)
+    inserted = sum(gp.update(X[i], y[i]) for i in range(len(y)))
+    assert inserted >= 10 and calls  # the fallback rebuild was exercised
+    st = gp._online
+    Xw, yw = gp._window_data()
+    ref = build_posterior(Xw, yw, st.Xa, gp.params_)
+    Xs = smooth_data(30, 3, 10)[0]
+    np.testing.assert_allclose(predict_posterior(state_posterior(st), Xs, False)[0],
+                               predict_posterior(ref, Xs, False)[0], rtol=1e-5, atol=1e-5)
