@@ -2,9 +2,10 @@
 
 Run as a script (takes several minutes): ``.venv/bin/python benchmarks/bench_gp.py``.
 Writes ``benchmarks/gp_scaling.png`` and the ``gp`` section of ``benchmarks/RESULTS.md``.
-All timings use one BLAS thread (threadpoolctl) for both libraries unless a row says
-otherwise: on this shared 2-core machine multi-threaded BLAS is much slower for the many
-small products of the sparse GP when other processes compete for the cores.
+SparseGP runs with its default ``blas_threads=1`` (it limits BLAS itself through
+threadpoolctl during fitting); scikit-learn runs with the default BLAS threads (2 cores), which
+suit its large dense Cholesky factorisations. One informational row fits SparseGP with
+``blas_threads=None`` (default BLAS threads).
 """
 
 from __future__ import annotations
@@ -68,9 +69,9 @@ def bench_sklearn(X, y, Xs, ys) -> dict:
     return {"fit_s": t, "smse": smse(gpr.predict(Xs), ys)}
 
 
-def bench_sparse(X, y, Xs, ys, m: int, selection: str = "max_error") -> dict:
+def bench_sparse(X, y, Xs, ys, m: int, selection: str = "max_error", **kwargs) -> dict:
     """Fit (selection + hyperparameters, EM) and accuracy of SparseGP."""
-    gp = SparseGP(n_active=m, selection=selection)
+    gp = SparseGP(n_active=m, selection=selection, **kwargs)
     _, t = timed(gp.fit, X, y)
     return {"fit_s": t, "smse": smse(gp.predict(Xs), ys), "gp": gp}
 
@@ -151,7 +152,7 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     b.loglog(*zip(*pts, strict=True), "s-", color="C2")
     b.set(xlabel="m (active points)", ylabel="fit time [s]", title="SparseGP fit vs m (n = 10,000)")
     b.grid(True, which="both", alpha=0.3)
-    fig.suptitle("selection + hyperparameters (EM), d = 6, 1 BLAS thread")
+    fig.suptitle("SparseGP.fit: selection + hyperparameters (EM), d = 6, 1 BLAS thread")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -234,8 +235,8 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         "",
         "Script: `benchmarks/bench_gp.py`. Data: x uniform on [-2, 2]^6, y = smooth ridge-sine "
         "target + N(0, 0.1^2); 2,000 held-out noisy test points; SMSE = MSE / var(y_test). "
-        "SparseGP fits run selection + hyperparameters (EM, VFE, L-BFGS-B). One BLAS thread "
-        "for every timing unless stated.",
+        "SparseGP fits run selection + hyperparameters (EM, VFE, L-BFGS-B) with the default "
+        "`blas_threads=1`; scikit-learn uses the default BLAS threads (2 cores).",
         "",
         *_accuracy_lines(acc),
         "",
@@ -245,8 +246,8 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         "| ---: | ---: | ---: | ---: |",
         *[f"| {r['n']:,} | {r['m']} | {r['fit_s']:.2f} | {r['smse']:.4f} |" for r in rows],
         "",
-        f"Default BLAS threads (OpenBLAS, 2 cores), n = 10,000, m = 50: fit "
-        f"{default_threads['fit_s']:.2f} s.",
+        f"SparseGP with `blas_threads=None` (default OpenBLAS threads, 2 cores), n = 10,000, "
+        f"m = 50: fit {default_threads['fit_s']:.2f} s (vs the 1-thread row above).",
         "",
         "![fit scaling](gp_scaling.png)",
         "",
@@ -262,28 +263,25 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
 
 def main() -> None:
     """Run everything, write the plot and the results section."""
-    from threadpoolctl import threadpool_limits
-
     warnings.simplefilter("ignore", RuntimeWarning)
     load = " / ".join(f"{v:.2f}" for v in os.getloadavg())
     Xs, ys = make_data(2000, 12345)
     X2k, y2k = make_data(2000, 0)
     X10k, y10k = make_data(10000, 0)
-    with threadpool_limits(limits=1, user_api="blas"):
-        print("accuracy vs sklearn (n = 2,000)", flush=True)
-        acc = {"sklearn": bench_sklearn(X2k, y2k, Xs, ys),
-               "sparse50": bench_sparse(X2k, y2k, Xs, ys, 50),
-               "random50": bench_sparse(X2k, y2k, Xs, ys, 50, "random"),
-               "sparse200": bench_sparse(X2k, y2k, Xs, ys, 200)}
-        for k, v in acc.items():
-            print(f"  {k}: fit {v['fit_s']:.2f} s, SMSE {v['smse']:.4f}", flush=True)
-        print("latency (m = 50)", flush=True)
-        gp = bench_sparse(X10k, y10k, Xs, ys, 50)["gp"]
-        lat = bench_latency(gp, make_data(10000, 7)[0])
-        print("  ", {k: round(v, 2) for k, v in lat.items()}, flush=True)
-        print("scaling", flush=True)
-        rows = bench_scaling(Xs, ys)
-    default_threads = bench_sparse(X10k, y10k, Xs, ys, 50)
+    print("accuracy vs sklearn (n = 2,000)", flush=True)
+    acc = {"sklearn": bench_sklearn(X2k, y2k, Xs, ys),
+           "sparse50": bench_sparse(X2k, y2k, Xs, ys, 50),
+           "random50": bench_sparse(X2k, y2k, Xs, ys, 50, "random"),
+           "sparse200": bench_sparse(X2k, y2k, Xs, ys, 200)}
+    for k, v in acc.items():
+        print(f"  {k}: fit {v['fit_s']:.2f} s, SMSE {v['smse']:.4f}", flush=True)
+    print("latency (m = 50)", flush=True)
+    gp = bench_sparse(X10k, y10k, Xs, ys, 50)["gp"]
+    lat = bench_latency(gp, make_data(10000, 7)[0])
+    print("  ", {k: round(v, 2) for k, v in lat.items()}, flush=True)
+    print("scaling", flush=True)
+    rows = bench_scaling(Xs, ys)
+    default_threads = bench_sparse(X10k, y10k, Xs, ys, 50, blas_threads=None)
     print(f"default threads n = 10,000 m = 50: {default_threads['fit_s']:.2f} s", flush=True)
     plot_scaling(rows, HERE / "gp_scaling.png")
     md = report(acc, lat, rows, default_threads, load)

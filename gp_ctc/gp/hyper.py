@@ -85,11 +85,11 @@ def init_params(X: np.ndarray, y: np.ndarray) -> dict:
 
 def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
     """L-BFGS-B bounds in log space: lengthscales within 1e-3..1e3 of the input spread,
-    signal variance 1e-6..1e4 of var(y), noise variance from ``max(1e-6 var(y), 1e-10)`` to
-    ``10 var(y)``."""
+    signal variance 1e-6..1e2 of var(y) (a prior std at most 10x the data std keeps the factors
+    well conditioned), noise variance from ``max(1e-6 var(y), 1e-10)`` to ``10 var(y)``."""
     s, vy = _spread(X), _y_var(y)
     b = [(float(np.log(1e-3 * si)), float(np.log(1e3 * si))) for si in s]
-    b.append((float(np.log(1e-6 * vy)), float(np.log(1e4 * vy))))
+    b.append((float(np.log(1e-6 * vy)), float(np.log(1e2 * vy))))
     b.append((float(np.log(max(1e-6 * vy, ABS_NOISE_FLOOR))), float(np.log(10.0 * vy))))
     return b
 

@@ -10,6 +10,7 @@ from scipy.linalg import lapack
 
 from . import hyper
 from ._checks import check_active, check_point, check_X, check_Xy
+from ._threads import blas_limit
 from .objective import OBJECTIVES, objective_value
 from .online import OnlineState, empty_state, online_step, refactor, state_from_data, state_posterior
 from .posterior import Posterior, build_posterior, predict_posterior
@@ -19,13 +20,26 @@ __all__ = ["SparseGP"]
 
 
 class _PointCache(NamedTuple):
-    """Precomputed arrays for :meth:`SparseGP.predict_one` (m active points)."""
+    """Precomputed arrays for :meth:`SparseGP.predict_one` (m active points).
+
+    ``P`` (inverse mode) holds ``signal_var * [alpha^T; L^-1; noise_std * L_A^-1]`` so one
+    matrix-vector product gives the mean and both variance terms; in solve mode (right after an
+    update, when building the inverses would cost more than it saves) ``P`` is None and two
+    LAPACK triangular solves on the transposed (Fortran-ordered) factors are used instead.
+    """
 
     Za: np.ndarray  # (m, d) active inputs divided by the lengthscales
     inv_ls: np.ndarray  # (d,)
-    P: np.ndarray  # (2m + 1, m): signal_var * [alpha^T; L^-1; noise_std * L_A^-1]
+    P: np.ndarray | None  # (2m + 1, m) or None (solve mode)
     m: int
     signal_var: float
+    noise_var: float
+    alpha: np.ndarray  # (m,)
+    LT: np.ndarray  # (m, m) L^T, Fortran-ordered view
+    LAT: np.ndarray  # (m, m) L_A^T, Fortran-ordered view
+
+
+_UPGRADE_AFTER = 4  # predict_one calls in solve mode before the inverses are built
 
 
 class SparseGP:
@@ -61,6 +75,17 @@ class SparseGP:
         min_cond_var: Online: a point is not inserted when its conditional prior variance
             given the active set is below ``min_cond_var * signal_var`` (near-duplicates;
             keeps ``K_I`` well conditioned).
+        blas_threads: BLAS threads used inside :meth:`fit` and online re-optimisation, if the
+            optional package ``threadpoolctl`` is installed (``None`` = leave the BLAS
+            library alone). One thread is the default because multi-threaded OpenBLAS was
+            measured several times slower for these many mid-sized products on 2 cores.
+
+    Notes:
+        The prior mean is zero (targets are not centred: subtract an offset yourself if the
+        data have one). Fitted attributes: ``params_``, ``active_`` (insertion order),
+        ``active_X_``, ``d_``. :meth:`predict_one` is the allocation-light single-point path
+        for control loops. Errors: shape/NaN/empty problems raise ``ValueError`` naming the
+        argument; using a model before ``fit``/``update`` raises ``RuntimeError``.
     """
 
     def __init__(
@@ -82,6 +107,7 @@ class SparseGP:
         min_auto_points: int = 20,
         refactor_every: int = 1000,
         min_cond_var: float = 1e-8,
+        blas_threads: int | None = 1,
     ) -> None:
         if selection not in SELECTIONS:
             raise ValueError(f"selection must be one of {SELECTIONS}, got {selection!r}")
@@ -100,6 +126,7 @@ class SparseGP:
         self.em_tol, self.maxiter = float(em_tol), int(maxiter)
         self.max_opt_points, self.min_auto_points = max_opt_points, int(min_auto_points)
         self.refactor_every, self.min_cond_var = int(refactor_every), float(min_cond_var)
+        self.blas_threads = blas_threads
         self._reset()
 
     def _reset(self) -> None:
@@ -115,6 +142,7 @@ class SparseGP:
         self._n_updates = 0
         self._auto_params = False
         self._cache: _PointCache | None = None
+        self._cache_calls = 0
         self.d_: int | None = None
 
     # ------------------------------------------------------------------ fitting
@@ -130,6 +158,11 @@ class SparseGP:
             self.
         """
         X, y = check_Xy(X, y)
+        with blas_limit(self.blas_threads):
+            return self._fit(X, y, active)
+
+    def _fit(self, X: np.ndarray, y: np.ndarray, active) -> SparseGP:
+        """:meth:`fit` on validated data."""
         n, d = X.shape
         self._reset()
         self.d_ = d
@@ -217,35 +250,53 @@ class SparseGP:
         mean, var = predict_posterior(post, Xs, return_std)
         return (mean, np.sqrt(var)) if return_std else mean
 
-    def _build_cache(self) -> _PointCache:
-        """Triangular inverses and weights for the single-point fast path."""
+    def _build_cache(self, inverses: bool) -> _PointCache:
+        """Arrays for the single-point path (see :class:`_PointCache`)."""
         post = self._posterior()
         m = len(post.alpha)
-        P = np.empty((2 * m + 1, m))
-        if m:
-            P[0] = post.alpha
-            P[1 : m + 1] = lapack.dtrtri(post.L, lower=1)[0]
-            P[m + 1 :] = math.sqrt(post.noise_var) * lapack.dtrtri(post.LA, lower=1)[0]
-        P *= post.signal_var
+        P = None
+        if inverses:
+            P = np.empty((2 * m + 1, m))
+            if m:
+                P[0] = post.alpha
+                P[1 : m + 1] = lapack.dtrtri(post.L, lower=1)[0]
+                P[m + 1 :] = math.sqrt(post.noise_var) * lapack.dtrtri(post.LA, lower=1)[0]
+            P *= post.signal_var
         inv_ls = 1.0 / post.lengthscales
-        self._cache = _PointCache(post.Xa * inv_ls, inv_ls, P, m, post.signal_var)
+        self._cache = _PointCache(post.Xa * inv_ls, inv_ls, P, m, post.signal_var,
+                                  post.noise_var, post.alpha, post.L.T, post.LA.T)
+        self._cache_calls = 0
         return self._cache
 
     def predict_one(self, x) -> tuple[float, float]:
         """Fast mean and latent std at one input ``x`` of shape (d,) (about 10 us at m = 50).
 
-        Uses precomputed triangular inverses (rebuilt lazily after fit/update), so it agrees
-        with :meth:`predict` to rounding error on well-conditioned problems.
+        Uses precomputed triangular inverses (built lazily after fit/load, and after an update
+        once ``predict_one`` has been called a few times; until then two triangular solves),
+        so it agrees with :meth:`predict` to rounding error on well-conditioned problems.
         """
-        c = self._cache if self._cache is not None else self._build_cache()
+        c = self._cache
+        if c is None:
+            c = self._build_cache(inverses=self._online is None)
+        elif c.P is None:
+            self._cache_calls += 1
+            if self._cache_calls > _UPGRADE_AFTER:
+                c = self._build_cache(inverses=True)
         x = check_point(x, self.d_)
         if c.m == 0:
             return 0.0, math.sqrt(c.signal_var)
         diff = c.Za - x * c.inv_ls
-        v = c.P @ np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
-        a, b = v[1 : c.m + 1], v[c.m + 1 :]
-        var = c.signal_var - a @ a + b @ b
-        return float(v[0]), math.sqrt(var) if var > 0.0 else 0.0
+        e = np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
+        if c.P is not None:
+            v = c.P @ e
+            a, b = v[1 : c.m + 1], v[c.m + 1 :]
+            mean, var = float(v[0]), c.signal_var - a @ a + b @ b
+        else:
+            k = c.signal_var * e
+            a = lapack.dtrtrs(c.LT, k, lower=0, trans=1)[0]
+            b = lapack.dtrtrs(c.LAT, k, lower=0, trans=1)[0]
+            mean, var = float(k @ c.alpha), c.signal_var - a @ a + c.noise_var * (b @ b)
+        return mean, math.sqrt(var) if var > 0.0 else 0.0
 
     # ------------------------------------------------------------------- online
     def update(self, x, y) -> bool:
@@ -311,8 +362,9 @@ class SparseGP:
         Xw, yw = self._window_data()
         params = hyper.init_params(Xw, yw) if auto else self.params_
         if self.optimize and len(st.ya):
-            params, _ = hyper.optimize_params(Xw, yw, st.Xa, params, self.objective,
-                                              self.maxiter, hyper.log_bounds(Xw, yw))
+            with blas_limit(self.blas_threads):
+                params, _ = hyper.optimize_params(Xw, yw, st.Xa, params, self.objective,
+                                                  self.maxiter, hyper.log_bounds(Xw, yw))
         self._auto_params = False
         self.params_ = params
         refactor(st, params)

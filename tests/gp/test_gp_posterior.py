@@ -105,3 +105,16 @@ def test_fixed_params_and_given_active_set_do_not_move():
     np.testing.assert_array_equal(gp.active_, idx)
     np.testing.assert_array_equal(gp.params_["lengthscales"], P2["lengthscales"])
     assert gp.params_["noise_var"] == P2["noise_var"]
+
+
+def test_predict_one_after_update_agrees_in_both_modes():
+    """After an update, predict_one (solve mode, then inverse mode) equals predict."""
+    X, y = smooth_data(200, 2, 10)
+    gp = SparseGP(n_active=20, optimize=False, params=P2, window=100).fit(X, y)
+    gp.update(X[3] + 0.05, 1.5)
+    Xs, _ = smooth_data(8, 2, 11)
+    mean, std = gp.predict(Xs, return_std=True)
+    one = np.array([gp.predict_one(x) for x in Xs])  # first calls solve, later ones invert
+    assert gp._cache.P is not None
+    np.testing.assert_allclose(one[:, 0], mean, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(one[:, 1], std, rtol=1e-7, atol=1e-10)
