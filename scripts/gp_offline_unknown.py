@@ -1,0 +1,9 @@
+"""Scenario `gp-offline-unknown`: the same as `gp-ctc run gp-offline-unknown`, with the same flags.
+
+    python scripts/gp_offline_unknown.py --out results/gp-offline-unknown --active-points 50 --seed 0
+"""
+
+from gp_ctc.cli import run_from_script
+
+if __name__ == "__main__":
+    raise SystemExit(run_from_script("gp-offline-unknown"))

@@ -1,0 +1,83 @@
+"""Any URDF arm: example-robot-data arms and users' files through the same pipeline."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gp_ctc.arms import load_arm_pair, reference_trajectory, training_box, unseen_trajectory
+from gp_ctc.cli import main
+from gp_ctc.planar_2r import NOMINAL_URDF
+from gp_ctc.robot import RobotModel
+from gp_ctc.scenarios import RunConfig, run_scenario
+
+
+def _user_urdf(tmp_path, name, edit):
+    path = tmp_path / name
+    path.write_text(edit(NOMINAL_URDF.read_text()))
+    return path
+
+
+def _drop_inertial(text: str) -> str:
+    start = text.index("<inertial>", text.index('<link name="link1">'))
+    return text[:start] + text[text.index("</inertial>", start) + len("</inertial>"):]
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (_drop_inertial, "link 'link1' is moved by a joint but has no <inertial>"),
+        (lambda t: t.replace('<sphere radius="0.07"/>', '<mesh filename="package://arm/tip.stl"/>'),
+         "link 'ee' visual mesh 'package://arm/tip.stl' not found"),
+    ],
+)
+def test_user_urdf_mistakes_exit_2_naming_file_and_element(edit, message, tmp_path, capsys):
+    """A user's URDF with a missing inertial or an unknown mesh is rejected by name."""
+    path = _user_urdf(tmp_path, "mine.urdf", edit)
+    code = main(["run", "fl-mismatch", "--urdf", str(path), "--out", str(tmp_path / "o"),
+                 "--no-replay"])
+    err = capsys.readouterr().err
+    assert code == 2 and str(path) in err and message in err
+
+
+def test_real_urdf_with_other_joints_is_rejected(tmp_path, capsys):
+    """Nominal and real URDFs whose joints differ exit 2 naming the joints."""
+    real = _user_urdf(tmp_path, "real.urdf", lambda t: t.replace('"joint2"', '"elbow"'))
+    code = main(["run", "fl-mismatch", "--urdf", str(NOMINAL_URDF), "--real-urdf", str(real),
+                 "--out", str(tmp_path / "o"), "--no-replay"])
+    err = capsys.readouterr().err
+    assert code == 2 and "real.urdf: joints differ" in err and "'joint2'" in err
+
+
+def test_user_urdf_is_perturbed_and_written_out(tmp_path):
+    """Without --real-urdf a seeded 10-20 % perturbation is written as real.urdf and used."""
+    config = RunConfig(urdf=str(NOMINAL_URDF), duration=0.3, replay=False, seed=4)
+    metrics = run_scenario("fl-mismatch", config, tmp_path)
+    assert metrics["config"]["perturbation"]["kind"] == "random"
+    real = RobotModel.from_urdf(tmp_path / "real.urdf")
+    nominal = RobotModel.from_urdf(NOMINAL_URDF)
+    ratio = real.total_mass() / nominal.total_mass()
+    assert 0.8 <= ratio <= 1.2 and ratio != 1.0
+
+
+@pytest.mark.parametrize("robot, nv", [("ur5", 6), ("panda", 7)])
+def test_default_trajectories_stay_inside_joint_limits(robot, nv, tmp_path):
+    """Reference and unseen trajectories of UR5 and Panda lie inside the training box and limits."""
+    arms = load_arm_pair(robot, work_dir=tmp_path)
+    lo, hi = training_box(arms.nominal)
+    assert arms.nominal.nv == nv and np.all(lo >= arms.nominal.lower_limits)
+    assert np.all(hi <= arms.nominal.upper_limits)
+    for traj in (reference_trajectory(arms.nominal), unseen_trajectory(arms.nominal)):
+        q, _, _ = traj.sample(np.linspace(0, traj.duration, 200))
+        assert np.all((q >= lo - 1e-12) & (q <= hi + 1e-12))
+
+
+def test_gp_scenario_on_ur5_uses_nv_gps(tmp_path):
+    """gp-offline-unknown on UR5 fits 6 GPs and reports per-joint figures for 6 joints."""
+    config = RunConfig(robot="ur5", duration=0.3, active_points=10, replay=False,
+                       options={"n_trajectories": 2, "n_test_trajectories": 1, "sample_dt": 0.1})
+    metrics = run_scenario("gp-offline-unknown", config, tmp_path)
+    assert len(metrics["gp"]["n_active"]) == 6 and len(metrics["improvement"]) == 6
+    assert json.loads((tmp_path / "metrics.json").read_text())["config"]["nv"] == 6
