@@ -144,13 +144,39 @@ class _OnlineLearner:
         self.updates += 1
 
 
+def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> list[dict]:
+    """Physically scaled GP hyperparameters per joint, for learning from no data.
+
+    Lengthscales: 1 for sin/cos features (about a radian), half the training box for raw
+    positions, the box crossed in 2.5 s for velocities and that per second for accelerations.
+    Signal std: 15 % of the joint's largest nominal gravity torque over the box (the order of a
+    10–20 % parameter mismatch). Noise std: the online acceleration noise through M(q)'s
+    diagonal, plus the torque noise.
+    """
+    model = arms.nominal
+    lo, hi = training_box(model)
+    speed = (hi - lo) / 2.5
+    pos = np.ones(2 * model.nv) if feature == "periodic" else 0.5 * (hi - lo)
+    lengthscales = np.concatenate([pos, speed, speed])
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(lo, hi, size=(64, model.nv))
+    g_max = np.abs([model.gravity(q) for q in qs]).max(axis=0)
+    m_diag = np.diag(model.mass_matrix(0.5 * (lo + hi)))
+    noise = (opts.ddq_noise * m_diag) ** 2 + opts.noise_std**2
+    return [
+        {"lengthscales": lengthscales, "signal_var": float((0.15 * g_max[j]) ** 2 + 1e-6),
+         "noise_var": float(noise[j])}
+        for j in range(model.nv)
+    ]
+
+
 def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
     """Start with no data and learn while running the reference trajectory (several passes)."""
     opts = LearningOptions.from_config(config)
     traj = reference_trajectory(arms.nominal)
     residual = GPResidual(
         arms.nominal.nv, opts.feature, config.active_points, objective=opts.objective,
-        seed=config.seed, window=opts.online_window,
+        params=residual_prior(arms, opts.feature, opts), seed=config.seed, window=opts.online_window,
         reoptimize_every=opts.online_reoptimize_every,
     )
     learner = _OnlineLearner(arms, residual, opts, config.seed)

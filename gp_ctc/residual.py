@@ -28,16 +28,31 @@ class GPResidual:
         nv: Number of joints.
         feature: Input map, ``raw`` ([q, q̇, q̈]) or ``periodic`` ([sin q, cos q, q̇, q̈]).
         n_active: Active-set size m per joint.
+        params: Initial (or, with ``optimize=False``, fixed) hyperparameters: one dict for every
+            joint, a list of one dict per joint, or None to initialise from the data.
         gp_kwargs: Further SparseGP arguments (selection, objective, seed, window, ...).
     """
 
-    def __init__(self, nv: int, feature: str = "periodic", n_active: int = 50, **gp_kwargs) -> None:
+    def __init__(
+        self,
+        nv: int,
+        feature: str = "periodic",
+        n_active: int = 50,
+        params: dict | list[dict] | None = None,
+        **gp_kwargs,
+    ) -> None:
         features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
         self.nv, self.feature, self.n_active = int(nv), feature, int(n_active)
         self.gp_kwargs = dict(gp_kwargs)
         seed = self.gp_kwargs.pop("seed", 0)
-        self.gps = [SparseGP(n_active=self.n_active, seed=None if seed is None else seed + j,
-                             **self.gp_kwargs) for j in range(self.nv)]
+        per_joint = params if isinstance(params, list) else [params] * self.nv
+        if len(per_joint) != self.nv:
+            raise ValueError(f"params has {len(per_joint)} entries for {self.nv} joints")
+        self.gps = [
+            SparseGP(n_active=self.n_active, params=per_joint[j],
+                     seed=None if seed is None else seed + j, **self.gp_kwargs)
+            for j in range(self.nv)
+        ]
         self.fit_seconds = 0.0
         self._periodic = feature == "periodic"
         self._has_data = False
