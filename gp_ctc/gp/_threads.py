@@ -7,17 +7,27 @@ from collections.abc import Iterator
 
 __all__ = ["blas_limit"]
 
+_CONTROLLER: list = []  # lazily created threadpoolctl.ThreadpoolController (or False)
+
+
+def _controller():
+    """Cached controller (cheap limits: ~10 us instead of ~300 us per use), or None."""
+    if not _CONTROLLER:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - optional dependency
+            _CONTROLLER.append(False)
+        else:
+            _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0] or None
+
 
 @contextlib.contextmanager
 def blas_limit(threads: int | None) -> Iterator[None]:
     """Limit BLAS to ``threads`` threads inside the block; no-op for None or no threadpoolctl."""
-    if threads is None:
+    ctl = None if threads is None else _controller()
+    if ctl is None:
         yield
         return
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - optional dependency
-        yield
-        return
-    with threadpool_limits(limits=int(threads), user_api="blas"):
+    with ctl.limit(limits=int(threads), user_api="blas"):
         yield

@@ -75,7 +75,8 @@ class SparseGP:
         min_cond_var: Online: a point is not inserted when its conditional prior variance
             given the active set is below ``min_cond_var * signal_var`` (near-duplicates;
             keeps ``K_I`` well conditioned).
-        blas_threads: BLAS threads used inside :meth:`fit` and online re-optimisation, if the
+        blas_threads: BLAS threads used inside :meth:`fit`, online re-optimisation and batch
+            :meth:`predict` (>= 256 points), if the
             optional package ``threadpoolctl`` is installed (``None`` = leave the BLAS
             library alone). One thread is the default because multi-threaded OpenBLAS was
             measured several times slower for these many mid-sized products on 2 cores.
@@ -247,7 +248,8 @@ class SparseGP:
         """
         post = self._posterior()
         Xs = check_X(Xs, "Xs", self.d_)
-        mean, var = predict_posterior(post, Xs, return_std)
+        with blas_limit(self.blas_threads if len(Xs) >= 256 else None):
+            mean, var = predict_posterior(post, Xs, return_std)
         return (mean, np.sqrt(var)) if return_std else mean
 
     def _build_cache(self, inverses: bool) -> _PointCache:
