@@ -76,10 +76,10 @@ class SparseGP:
             given the active set is below ``min_cond_var * signal_var`` (near-duplicates;
             keeps ``K_I`` well conditioned).
         blas_threads: BLAS threads used inside :meth:`fit`, online re-optimisation and batch
-            :meth:`predict` (>= 256 points), if the
-            optional package ``threadpoolctl`` is installed (``None`` = leave the BLAS
-            library alone). One thread is the default because multi-threaded OpenBLAS was
-            measured several times slower for these many mid-sized products on 2 cores.
+            :meth:`predict` (>= 256 points) when the optional package ``threadpoolctl`` is
+            installed (``None`` = leave the BLAS library alone). One thread is the default:
+            multi-threaded OpenBLAS was measured several times slower for these many
+            mid-sized products on 2 cores.
 
     Notes:
         The prior mean is zero (targets are not centred: subtract an offset yourself if the
