@@ -137,6 +137,7 @@ def bench_scaling(Xs, ys) -> list[dict]:
 def plot_scaling(rows: list[dict], path: Path) -> None:
     """Two panels: fit time vs n (per m) and vs m at n = 10,000."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -145,11 +146,16 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     for m in (50, 200):
         pts = sorted((r["n"], r["fit_s"]) for r in rows if r["m"] == m)
         a.loglog(*zip(*pts, strict=True), "o-", label=f"m = {m}")
+    a.axvline(20000, color="grey", ls="--", lw=1)
+    a.text(21000, a.get_ylim()[0] * 1.3, "hyperparameters on a\n20,000-point subset ->",
+           fontsize=8, color="grey")
     a.set(xlabel="n (training points)", ylabel="fit time [s]", title="SparseGP fit vs n")
     a.grid(True, which="both", alpha=0.3)
     a.legend()
     pts = sorted((r["m"], r["fit_s"]) for r in rows if r["n"] == 10000)
     b.loglog(*zip(*pts, strict=True), "s-", color="C2")
+    b.set_xticks([p[0] for p in pts], [str(p[0]) for p in pts])
+    b.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     b.set(xlabel="m (active points)", ylabel="fit time [s]", title="SparseGP fit vs m (n = 10,000)")
     b.grid(True, which="both", alpha=0.3)
     fig.suptitle("SparseGP.fit: selection + hyperparameters (EM), d = 6, 1 BLAS thread")
@@ -249,6 +255,10 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         f"SparseGP with `blas_threads=None` (default OpenBLAS threads, 2 cores), n = 10,000, "
         f"m = 50: fit {default_threads['fit_s']:.2f} s (vs the 1-thread row above).",
         "",
+        f"n = 100,000, m = 200 with hyperparameters optimised on all points "
+        f"(`max_opt_points=None`): fit {default_threads['full100k_s']:.2f} s, "
+        f"SMSE {default_threads['full100k_smse']:.4f}.",
+        "",
         "![fit scaling](gp_scaling.png)",
         "",
         *_latency_lines(lat),
@@ -282,6 +292,10 @@ def main() -> None:
     print("scaling", flush=True)
     rows = bench_scaling(Xs, ys)
     default_threads = bench_sparse(X10k, y10k, Xs, ys, 50, blas_threads=None)
+    X100k, y100k = make_data(100000, 1)
+    full = bench_sparse(X100k, y100k, Xs, ys, 200, max_opt_points=None)
+    default_threads["full100k_s"], default_threads["full100k_smse"] = full["fit_s"], full["smse"]
+    print(f"n = 100,000 m = 200, all points for hyperparameters: {full['fit_s']:.2f} s", flush=True)
     print(f"default threads n = 10,000 m = 50: {default_threads['fit_s']:.2f} s", flush=True)
     plot_scaling(rows, HERE / "gp_scaling.png")
     md = report(acc, lat, rows, default_threads, load)
