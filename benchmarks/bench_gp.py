@@ -212,7 +212,7 @@ def _latency_lines(lat: dict) -> list[str]:
     ]
 
 
-def _target_lines(lat: dict, fit: dict) -> list[str]:
+def _target_lines(lat: dict, fit: dict, full100k: float) -> list[str]:
     """Table: the stated targets, met or not."""
     t10k, t100k = fit[(10000, 50)], fit[(100000, 200)]
     return [
@@ -222,12 +222,16 @@ def _target_lines(lat: dict, fit: dict) -> list[str]:
         "| --- | ---: | --- |",
         f"| fit n = 10,000, d = 6, m = 50 <= 1.5 s | {t10k:.2f} s | {_met(t10k <= 1.5)} |",
         f"| fit n = 100,000, m = 200 <= 60 s | {t100k:.2f} s | {_met(t100k <= 60)} |",
+        f"| same, hyperparameters on all 100,000 points | {full100k:.2f} s | "
+        f"{_met(full100k <= 60)} |",
         f"| predict_one m = 50 <= 20 us | {lat['predict_one_us']:.1f} us | "
         f"{_met(lat['predict_one_us'] <= 20)} |",
         f"| predict batch of 10,000 <= 20 ms | {lat['batch_ms']:.2f} ms | "
         f"{_met(lat['batch_ms'] <= 20)} |",
         f"| update m = 50 <= 100 us median | {lat['update_us']:.1f} us | "
         f"{_met(lat['update_us'] <= 100)} |",
+        f"| (not a target) update steps that insert + delete | "
+        f"{lat['update_insert_us']:.1f} us | over 100 us |",
     ]
 
 
@@ -263,7 +267,7 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         "",
         *_latency_lines(lat),
         "",
-        *_target_lines(lat, fit),
+        *_target_lines(lat, fit, default_threads["full100k_s"]),
         "",
         "Hyperparameters of fits with n > 20,000 are optimised on a random subset of 20,000 "
         "points (`max_opt_points`); selection always uses all n points.",
