@@ -231,7 +231,8 @@ def _target_lines(lat: dict, fit: dict, full100k: float) -> list[str]:
         f"| update m = 50 <= 100 us median | {lat['update_us']:.1f} us | "
         f"{_met(lat['update_us'] <= 100)} |",
         f"| (not a target) update steps that insert + delete | "
-        f"{lat['update_insert_us']:.1f} us | over 100 us |",
+        f"{lat['update_insert_us']:.1f} us | "
+        f"{'over' if lat['update_insert_us'] > 100 else 'within'} 100 us |",
     ]
 
 
