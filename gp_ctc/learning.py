@@ -22,16 +22,23 @@ class LearningOptions:
     """Settings of the GP scenarios (``RunConfig.options`` overrides any of them).
 
     Attributes:
-        feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈]) or ``raw`` ([q, q̇, q̈]).
+        feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈], the default) or ``raw``
+            ([q, q̇, q̈]). Measured on the 2R (README): periodic gives 5–50× lower test nMSE,
+            because q1 sweeps 4π and raw inputs must learn each turn separately.
         n_trajectories: Random training trajectories (4 segments each, ~12 s of motion).
         sample_dt: Sampling period of the training data along each trajectory [s].
         noise_std: Torque-measurement noise std of the training data [N m].
         n_test_trajectories: Held-out random trajectories for the test nMSE.
-        objective: Hyperparameter objective, ``vfe`` or ``dtc``.
+        objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
+            ``vfe`` (eq. 37). Measured on the 2R (README): with m = 10 active points VFE's trace
+            penalty drives the noise to explain everything (test nMSE 1.0, no correction) while
+            DTC gives nMSE 3e-3; at m = 50 both work and DTC tracks better.
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
         online_passes: Online: how many times the reference trajectory is run in a row.
+        online_novelty: Online: insert a sample whose GP prior variance given the active set
+            exceeds this fraction of the signal variance, even if its error is small.
         q_noise, dq_noise, ddq_noise: Online measurement noise std [rad, rad/s, rad/s^2].
     """
 
@@ -40,11 +47,12 @@ class LearningOptions:
     sample_dt: float = 0.02
     noise_std: float = DEFAULT_TORQUE_NOISE
     n_test_trajectories: int = 3
-    objective: str = "vfe"
+    objective: str = "dtc"
     online_update_every: int = 5
     online_window: int = 400
     online_reoptimize_every: int = 200
     online_passes: int = 1
+    online_novelty: float = 0.1
     q_noise: float = 1e-5
     dq_noise: float = 1e-3
     ddq_noise: float = 0.02
@@ -144,40 +152,51 @@ class _OnlineLearner:
         self.updates += 1
 
 
-def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> list[dict]:
-    """Physically scaled GP hyperparameters per joint, for learning from no data.
+def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> tuple[list, list]:
+    """Physically scaled GP hyperparameters and bounds per joint, for learning from no data.
 
-    Lengthscales: 1 for sin/cos features (about a radian), half the training box for raw
-    positions, the box crossed in 2.5 s for velocities and that per second for accelerations.
-    Signal std: 15 % of the joint's largest nominal gravity torque over the box (the order of a
-    10–20 % parameter mismatch). Noise std: the online acceleration noise through M(q)'s
-    diagonal, plus the torque noise.
+    Δu = ΔM(q) q̈ + Δc(q, q̇) + Δg(q) is linear in q̈ and quadratic in q̇, so its lengthscales
+    in q̇ and q̈ must exceed the ranges of those inputs: 1.6 (hi − lo) [rad/s] for velocities and
+    3.2 (hi − lo) [rad/s^2] for accelerations (hi − lo: the training box). Shorter ones make the
+    GP revert to zero as soon as the commanded acceleration v leaves the measured q̈, which
+    feeds back into a larger error. Positions: 1 for sin/cos features, half the box for raw.
+    Signal std: 15 % of the joint's largest nominal gravity torque over the box (a 10–20 %
+    parameter mismatch). Noise std: the acceleration noise through M(q)'s diagonal plus the
+    torque noise. Bounds keep re-optimisation on a short window near these scales:
+    lengthscales × [1, 3], signal variance × [1/100, 4], noise variance × [1/10, 10].
+
+    Returns:
+        (params, param_bounds), one dict per joint each.
     """
     model = arms.nominal
     lo, hi = training_box(model)
-    speed = (hi - lo) / 2.5
     pos = np.ones(2 * model.nv) if feature == "periodic" else 0.5 * (hi - lo)
-    lengthscales = np.concatenate([pos, speed, speed])
+    lengthscales = np.concatenate([pos, 1.6 * (hi - lo), 3.2 * (hi - lo)])
     rng = np.random.default_rng(0)
     qs = rng.uniform(lo, hi, size=(64, model.nv))
     g_max = np.abs([model.gravity(q) for q in qs]).max(axis=0)
     m_diag = np.diag(model.mass_matrix(0.5 * (lo + hi)))
     noise = (opts.ddq_noise * m_diag) ** 2 + opts.noise_std**2
-    return [
-        {"lengthscales": lengthscales, "signal_var": float((0.15 * g_max[j]) ** 2 + 1e-6),
-         "noise_var": float(noise[j])}
-        for j in range(model.nv)
-    ]
+    params, bounds = [], []
+    for j in range(model.nv):
+        signal = float((0.15 * g_max[j]) ** 2 + 1e-6)
+        params.append({"lengthscales": lengthscales, "signal_var": signal,
+                       "noise_var": float(noise[j])})
+        bounds.append({"lengthscales": (lengthscales, 3.0 * lengthscales),
+                       "signal_var": (signal / 100, signal * 4),
+                       "noise_var": (noise[j] / 10, noise[j] * 10)})
+    return params, bounds
 
 
 def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
     """Start with no data and learn while running the reference trajectory (several passes)."""
     opts = LearningOptions.from_config(config)
     traj = reference_trajectory(arms.nominal)
+    params, bounds = residual_prior(arms, opts.feature, opts)
     residual = GPResidual(
         arms.nominal.nv, opts.feature, config.active_points, objective=opts.objective,
-        params=residual_prior(arms, opts.feature, opts), seed=config.seed, window=opts.online_window,
-        reoptimize_every=opts.online_reoptimize_every,
+        params=params, param_bounds=bounds, seed=config.seed, window=opts.online_window,
+        reoptimize_every=opts.online_reoptimize_every, novelty_threshold=opts.online_novelty,
     )
     learner = _OnlineLearner(arms, residual, opts, config.seed)
     passes, seconds = [], 0.0

@@ -30,6 +30,7 @@ class GPResidual:
         n_active: Active-set size m per joint.
         params: Initial (or, with ``optimize=False``, fixed) hyperparameters: one dict for every
             joint, a list of one dict per joint, or None to initialise from the data.
+        param_bounds: Hyperparameter bounds (SparseGP ``param_bounds``), likewise per joint.
         gp_kwargs: Further SparseGP arguments (selection, objective, seed, window, ...).
     """
 
@@ -39,17 +40,17 @@ class GPResidual:
         feature: str = "periodic",
         n_active: int = 50,
         params: dict | list[dict] | None = None,
+        param_bounds: dict | list[dict] | None = None,
         **gp_kwargs,
     ) -> None:
         features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
         self.nv, self.feature, self.n_active = int(nv), feature, int(n_active)
         self.gp_kwargs = dict(gp_kwargs)
         seed = self.gp_kwargs.pop("seed", 0)
-        per_joint = params if isinstance(params, list) else [params] * self.nv
-        if len(per_joint) != self.nv:
-            raise ValueError(f"params has {len(per_joint)} entries for {self.nv} joints")
+        params, param_bounds = _per_joint("params", params, nv), _per_joint(
+            "param_bounds", param_bounds, nv)
         self.gps = [
-            SparseGP(n_active=self.n_active, params=per_joint[j],
+            SparseGP(n_active=self.n_active, params=params[j], param_bounds=param_bounds[j],
                      seed=None if seed is None else seed + j, **self.gp_kwargs)
             for j in range(self.nv)
         ]
@@ -159,3 +160,11 @@ class GPResidual:
         model.fit_seconds = float(meta.get("fit_seconds", 0.0))
         model._has_data = True
         return model
+
+
+def _per_joint(name: str, value: dict | list[dict] | None, nv: int) -> list:
+    """One entry per joint from a shared value or a per-joint list."""
+    per_joint = value if isinstance(value, list) else [value] * nv
+    if len(per_joint) != nv:
+        raise ValueError(f"{name} has {len(per_joint)} entries for {nv} joints")
+    return per_joint

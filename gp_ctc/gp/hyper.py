@@ -15,6 +15,7 @@ __all__ = [
     "log_bounds",
     "optimize_params",
     "pack",
+    "user_log_bounds",
     "unpack",
 ]
 
@@ -92,6 +93,24 @@ def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
     b.append((float(np.log(1e-6 * vy)), float(np.log(1e2 * vy))))
     b.append((float(np.log(max(1e-6 * vy, ABS_NOISE_FLOOR))), float(np.log(10.0 * vy))))
     return b
+
+
+def user_log_bounds(bounds: dict, d: int) -> list[tuple[float, float]]:
+    """Log-space bounds from ``{"lengthscales": (lo, hi), "signal_var": (lo, hi),
+    "noise_var": (lo, hi)}`` in natural units (lengthscale bounds scalars or shape (d,)).
+
+    Raises:
+        ValueError: On missing keys, wrong shapes or bounds that are not 0 < lo <= hi.
+    """
+    missing = {"lengthscales", "signal_var", "noise_var"} - set(bounds)
+    if missing:
+        raise ValueError(f"param_bounds is missing {sorted(missing)}")
+    lo_l, hi_l = (np.broadcast_to(np.asarray(b, float), (d,)) for b in bounds["lengthscales"])
+    lows = np.r_[lo_l, bounds["signal_var"][0], bounds["noise_var"][0]]
+    highs = np.r_[hi_l, bounds["signal_var"][1], bounds["noise_var"][1]]
+    if not (np.all(np.isfinite(highs)) and np.all(lows > 0) and np.all(lows <= highs)):
+        raise ValueError(f"param_bounds must satisfy 0 < lo <= hi, got {bounds}")
+    return [(float(a), float(b)) for a, b in zip(np.log(lows), np.log(highs), strict=True)]
 
 
 def optimize_params(

@@ -19,8 +19,9 @@ __all__ = ["FORMAT_VERSION", "load_model", "save_model"]
 
 FORMAT_VERSION = 1
 _PARAM_KEYS = ("lengthscales", "signal_var", "noise_var")
-_CONFIG = [p for p in inspect.signature(SparseGP.__init__).parameters if p not in ("self",
-                                                                                   "params")]
+_CONFIG = [p for p in inspect.signature(SparseGP.__init__).parameters
+           if p not in ("self", "params", "param_bounds")]
+_BOUND_KEYS = ("lengthscales", "signal_var", "noise_var")
 
 
 def _put_params(out: dict, prefix: str, params: dict | None) -> None:
@@ -48,6 +49,11 @@ def _gp_arrays(gp: SparseGP, p: str) -> dict:
         value = getattr(gp, name)
         if value is not None:
             out[f"{p}cfg/{name}"] = np.asarray(value)
+    if gp.param_bounds is not None:
+        for key in _BOUND_KEYS:
+            lo, hi = gp.param_bounds[key]
+            out[f"{p}bounds/{key}_lo"] = np.asarray(lo, dtype=float)
+            out[f"{p}bounds/{key}_hi"] = np.asarray(hi, dtype=float)
     _put_params(out, f"{p}init/", gp.params)
     _put_params(out, f"{p}params/", gp.params_)
     scalars = {"n_seen": gp._n_seen, "n_updates": gp._n_updates,
@@ -76,7 +82,11 @@ def _scalar(a: np.ndarray):
 def _gp_from(arrs, p: str) -> SparseGP:
     """Rebuild one :class:`SparseGP` from :func:`_gp_arrays` output."""
     cfg = {n: _scalar(arrs[f"{p}cfg/{n}"]) if f"{p}cfg/{n}" in arrs else None for n in _CONFIG}
-    gp = SparseGP(**cfg, params=_get_params(arrs, f"{p}init/"))
+    bounds = None
+    if f"{p}bounds/noise_var_lo" in arrs:
+        bounds = {k: (np.array(arrs[f"{p}bounds/{k}_lo"]), np.array(arrs[f"{p}bounds/{k}_hi"]))
+                  for k in _BOUND_KEYS}
+    gp = SparseGP(**cfg, params=_get_params(arrs, f"{p}init/"), param_bounds=bounds)
     gp.params_ = _get_params(arrs, f"{p}params/")
     gp._n_seen = int(arrs[f"{p}state/n_seen"])
     gp._n_updates = int(arrs[f"{p}state/n_updates"])

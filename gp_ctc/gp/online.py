@@ -224,12 +224,16 @@ def online_step(
     budget: int,
     threshold: float,
     min_cond_var: float = 1e-10,
+    novelty: float = 0.0,
 ) -> bool:
     """One online update; returns whether ``x`` became active.
 
     The point enters the window; it is inserted when the set is empty or
-    ``|y - mu(x)| > threshold * sqrt(noise_var)`` (and it is not redundant); if the set then
-    exceeds ``budget`` the point with the smallest eq.-28 score is deleted.
+    ``|y - mu(x)| > threshold * sqrt(noise_var)`` (the ME criterion, eq. 27), or, with
+    ``novelty > 0``, when its conditional prior variance given the active set exceeds
+    ``novelty * signal_var`` (the active set no longer covers where the data are); redundant
+    points are never inserted. If the set then exceeds ``budget`` the point with the smallest
+    eq.-28 score is deleted.
 
     Args:
         st: State, modified in place.
@@ -239,6 +243,8 @@ def online_step(
         budget: Maximum number of active points.
         threshold: Insertion threshold in units of the noise standard deviation.
         min_cond_var: Relative floor on the conditional prior variance for insertion.
+        novelty: Relative conditional variance above which a point is inserted whatever its
+            error (0 disables this test).
 
     Returns:
         True if the point was inserted.
@@ -247,13 +253,20 @@ def online_step(
     err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
     _push(st, x, y, k)
     inserted = False
-    if err > threshold * np.sqrt(st.noise_var):
+    novel = novelty > 0.0 and len(k) and _conditional_var(st, k) > novelty * st.signal_var
+    if novel or err > threshold * np.sqrt(st.noise_var):
         inserted = _insert(st, x, y, k, idx, min_cond_var)
         if inserted and len(st.ya) > budget:
             _refresh_alpha(st)
             _delete(st, int(np.argmin(active_deletion_scores(st))))
     _refresh_alpha(st)
     return inserted
+
+
+def _conditional_var(st: OnlineState, k: np.ndarray) -> float:
+    """Prior variance of f(x) given the active values, k(x, x) − ‖L⁻¹k_I(x)‖²."""
+    l_row = solve_lower(st.L, k)
+    return st.signal_var + st.jitter - float(l_row @ l_row)
 
 
 def state_posterior(st: OnlineState) -> Posterior:

@@ -60,7 +60,14 @@ class SparseGP:
         reoptimize_every: Online: re-optimise the hyperparameters on the window every this many
             updates (0 = never; needs ``optimize=True``).
         insert_threshold: Online: insert a point when ``|y - mu(x)| > insert_threshold *
-            sqrt(noise_var)``.
+            sqrt(noise_var)`` (the ME criterion, eq. 27).
+        novelty_threshold: Online: also insert a point whose prior variance given the active set
+            exceeds this fraction of ``signal_var`` (the set no longer covers the data); 0 keeps
+            the pure ME criterion of the report.
+        param_bounds: Bounds for every hyperparameter optimisation (fit and online), as
+            ``{"lengthscales": (lo, hi), "signal_var": (lo, hi), "noise_var": (lo, hi)}`` in
+            natural units; None derives them from the data (:func:`hyper.log_bounds`). Prior
+            knowledge here keeps re-optimisation on a short window from degenerate optima.
         max_em_rounds: Maximum select/optimise rounds in :meth:`fit`.
         em_tol: Stop EM when the objective improves by less than ``em_tol * max(1, |F|)``.
         maxiter: L-BFGS-B iterations per EM round.
@@ -101,6 +108,8 @@ class SparseGP:
         window: int = 1000,
         reoptimize_every: int = 0,
         insert_threshold: float = 2.0,
+        novelty_threshold: float = 0.0,
+        param_bounds: dict | None = None,
         max_em_rounds: int = 5,
         em_tol: float = 1e-4,
         maxiter: int = 100,
@@ -124,6 +133,10 @@ class SparseGP:
         self.params, self.seed = params, seed
         self.window, self.reoptimize_every = int(window), int(reoptimize_every)
         self.insert_threshold, self.max_em_rounds = float(insert_threshold), int(max_em_rounds)
+        if not 0.0 <= novelty_threshold <= 1.0:
+            raise ValueError(f"novelty_threshold must be in [0, 1], got {novelty_threshold}")
+        self.novelty_threshold = float(novelty_threshold)
+        self.param_bounds = param_bounds
         self.em_tol, self.maxiter = float(em_tol), int(maxiter)
         self.max_opt_points, self.min_auto_points = max_opt_points, int(min_auto_points)
         self.refactor_every, self.min_cond_var = int(refactor_every), float(min_cond_var)
@@ -175,7 +188,7 @@ class SparseGP:
             if self.optimize:
                 Xo, yo = self._opt_subset(X, y, rng)
                 params, _ = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
-                                                  self.maxiter, hyper.log_bounds(X, y))
+                                                  self.maxiter, self._bounds(X, y))
         else:
             m = n if self.n_active is None else self.n_active
             if m > n:
@@ -189,6 +202,12 @@ class SparseGP:
         self._tail = (X[-self.window:].copy(), y[-self.window:].copy())
         self._n_seen = n
         return self
+
+    def _bounds(self, X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
+        """Log-space optimisation bounds: the user's, or derived from the data."""
+        if self.param_bounds is None:
+            return hyper.log_bounds(X, y)
+        return hyper.user_log_bounds(self.param_bounds, X.shape[1])
 
     def _opt_subset(self, X, y, rng) -> tuple[np.ndarray, np.ndarray]:
         """At most ``max_opt_points`` random rows for hyperparameter optimisation."""
@@ -211,7 +230,7 @@ class SparseGP:
         if not self.optimize:
             return idx, params
         Xo, yo = self._opt_subset(X, y, rng)
-        bounds = hyper.log_bounds(X, y)
+        bounds = self._bounds(X, y)
         params, best = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
                                              self.maxiter, bounds)
         if self.selection == "random" or m == len(X):
@@ -327,7 +346,7 @@ class SparseGP:
             self._start_online()
         budget = self.window if self.n_active is None else self.n_active
         inserted = online_step(self._online, x, y, self._n_seen, budget, self.insert_threshold,
-                               self.min_cond_var)
+                               self.min_cond_var, self.novelty_threshold)
         self._n_seen += 1
         self._n_updates += 1
         self._cache = None
@@ -366,7 +385,7 @@ class SparseGP:
         if self.optimize and len(st.ya):
             with blas_limit(self.blas_threads):
                 params, _ = hyper.optimize_params(Xw, yw, st.Xa, params, self.objective,
-                                                  self.maxiter, hyper.log_bounds(Xw, yw))
+                                                  self.maxiter, self._bounds(Xw, yw))
         self._auto_params = False
         self.params_ = params
         refactor(st, params)
