@@ -93,7 +93,7 @@ def training_box(arm: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
         return np.array([-0.5, -2.0]), np.array([4 * np.pi + 0.5, 2.0])
     lo, hi = arm.lower_limits, arm.upper_limits
-    centre, half = 0.5 * (lo + hi), np.minimum(0.4 * (hi - lo), np.pi)
+    centre, half = 0.5 * (lo + hi), np.minimum(0.25 * (hi - lo), 1.0)
     return centre - half, centre + half
 
 

@@ -11,7 +11,7 @@ from .robot import RobotModel
 from .trajectory import Trajectory, random_trajectory
 
 __all__ = [
-    "DEFAULT_TORQUE_NOISE",
+    "DEFAULT_RELATIVE_NOISE",
     "FEATURE_MAPS",
     "ResidualData",
     "features",
@@ -19,9 +19,11 @@ __all__ = [
     "random_training_trajectories",
 ]
 
-# Torque-measurement noise std [N m]: about 1 % of the 2R arm's peak torque (~40 N m), the order
-# of a joint-torque sensor's or a current-based estimate's noise on a small arm.
-DEFAULT_TORQUE_NOISE = 0.1
+# Torque-measurement noise std, relative to each joint's RMS torque along the data: 1 %, the
+# order of a joint-torque sensor's or a current-based estimate's noise. A sensor's noise scales
+# with its range, so wrist joints (small torques) get small absolute noise: on the 2R about
+# 0.2 / 0.03 N m, on the UR5 0.3 N m at the shoulder and 0.01 N m at the wrist.
+DEFAULT_RELATIVE_NOISE = 0.01
 
 
 def _raw(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -62,7 +64,7 @@ class ResidualData:
         q, dq, ddq: States [rad, rad/s, rad/s^2], each (n, nv).
         y: Measured residual torques Δu [N m], (n, nv), noise included.
         y_clean: The same without noise, (n, nv).
-        noise_std: Std of the added Gaussian noise [N m].
+        noise_std: Std of the added Gaussian noise per joint [N m], shape (nv,).
     """
 
     q: np.ndarray
@@ -70,7 +72,7 @@ class ResidualData:
     ddq: np.ndarray
     y: np.ndarray
     y_clean: np.ndarray
-    noise_std: float
+    noise_std: np.ndarray
 
     def __len__(self) -> int:
         return self.q.shape[0]
@@ -95,7 +97,8 @@ def residual_dataset(
     trajectories: Sequence[Trajectory],
     rng: np.random.Generator,
     sample_dt: float = 0.01,
-    noise_std: float = DEFAULT_TORQUE_NOISE,
+    noise_std: float | np.ndarray | None = None,
+    relative_noise: float = DEFAULT_RELATIVE_NOISE,
 ) -> ResidualData:
     """Sample trajectories and compute Δu = ID_real(q, q̇, q̈) − ID_nominal(q, q̇, q̈) + noise.
 
@@ -104,20 +107,28 @@ def residual_dataset(
         trajectories: Motions to sample.
         rng: Random generator for the noise.
         sample_dt: Sampling period along each trajectory [s].
-        noise_std: Std of Gaussian torque-measurement noise [N m], ≥ 0.
+        noise_std: Std of Gaussian torque-measurement noise [N m], scalar or (nv,), ≥ 0; if
+            None, ``relative_noise`` times each joint's RMS nominal torque along the samples.
+        relative_noise: See ``noise_std``.
     """
     if nominal.nv != real.nv:
         raise ValueError(f"nominal has {nominal.nv} joints, real {real.nv}")
-    if not (sample_dt > 0 and noise_std >= 0):
-        raise ValueError(f"need sample_dt > 0 and noise_std >= 0, got {sample_dt}, {noise_std}")
+    if not sample_dt > 0:
+        raise ValueError(f"need sample_dt > 0, got {sample_dt}")
     parts = []
     for traj in trajectories:
         t = np.arange(0.0, traj.duration + 1e-12, sample_dt)
         parts.append(traj.sample(t))
     q, dq, ddq = (np.concatenate([p[i] for p in parts]) for i in range(3))
-    clean = real.inverse_dynamics_batch(q, dq, ddq) - nominal.inverse_dynamics_batch(q, dq, ddq)
-    y = clean + noise_std * rng.standard_normal(clean.shape)
-    return ResidualData(q, dq, ddq, y, clean, float(noise_std))
+    u_nominal = nominal.inverse_dynamics_batch(q, dq, ddq)
+    clean = real.inverse_dynamics_batch(q, dq, ddq) - u_nominal
+    if noise_std is None:
+        noise_std = relative_noise * np.sqrt(np.mean(u_nominal**2, axis=0))
+    noise = np.broadcast_to(np.asarray(noise_std, dtype=np.float64), (real.nv,)).copy()
+    if not (np.isfinite(noise).all() and (noise >= 0).all()):
+        raise ValueError(f"noise_std must be finite and >= 0 per joint, got {noise_std}")
+    y = clean + noise * rng.standard_normal(clean.shape)
+    return ResidualData(q, dq, ddq, y, clean, noise)
 
 
 def random_training_trajectories(

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from .arms import ArmPair, reference_trajectory, training_box, unseen_trajectory
-from .dataset import DEFAULT_TORQUE_NOISE, ResidualData, random_training_trajectories, residual_dataset
+from .dataset import (
+    DEFAULT_RELATIVE_NOISE,
+    ResidualData,
+    random_training_trajectories,
+    residual_dataset,
+)
 from .progress import Progress
 from .residual import GPResidual
 from .scenarios import RunConfig, ScenarioResult, register, timed_simulation
@@ -22,12 +28,16 @@ class LearningOptions:
     """Settings of the GP scenarios (``RunConfig.options`` overrides any of them).
 
     Attributes:
-        feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈], the default) or ``raw``
-            ([q, q̇, q̈]). Measured on the 2R (README): periodic gives 5–50× lower test nMSE,
-            because q1 sweeps 4π and raw inputs must learn each turn separately.
-        n_trajectories: Random training trajectories (4 segments each, ~12 s of motion).
+        feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈]), ``raw`` ([q, q̇, q̈]) or
+            ``auto``: periodic when a joint's training range exceeds 2π (it wraps), else raw.
+            Measured (README): on the 2R, whose q1 sweeps 4π, periodic gives 5–50× lower test
+            nMSE (raw inputs must learn each turn separately); on UR5 and Panda, whose ranges
+            stay within a turn, raw does as well or better with fewer inputs.
+        n_trajectories: Random training trajectories (4 segments each, ~12 s of motion);
+            None: 12 for a 2-joint arm, 4 per joint for larger arms.
         sample_dt: Sampling period of the training data along each trajectory [s].
-        noise_std: Torque-measurement noise std of the training data [N m].
+        relative_noise: Torque-measurement noise std of the training data, relative to each
+            joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
         n_test_trajectories: Held-out random trajectories for the test nMSE.
         objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
             ``vfe`` (eq. 37). Measured on the 2R (README): with m = 10 active points VFE's trace
@@ -42,10 +52,10 @@ class LearningOptions:
         q_noise, dq_noise, ddq_noise: Online measurement noise std [rad, rad/s, rad/s^2].
     """
 
-    feature: str = "periodic"
-    n_trajectories: int = 12
+    feature: str = "auto"
+    n_trajectories: int | None = None
     sample_dt: float = 0.02
-    noise_std: float = DEFAULT_TORQUE_NOISE
+    relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
     objective: str = "dtc"
     online_update_every: int = 5
@@ -56,6 +66,17 @@ class LearningOptions:
     q_noise: float = 1e-5
     dq_noise: float = 1e-3
     ddq_noise: float = 0.02
+
+    def resolved(self, arms: ArmPair) -> LearningOptions:
+        """These options with ``auto`` / None settings decided for an arm."""
+        lo, hi = training_box(arms.nominal)
+        feature = self.feature
+        if feature == "auto":
+            feature = "periodic" if np.any(hi - lo > 2 * np.pi) else "raw"
+        n_traj = self.n_trajectories
+        if n_traj is None:
+            n_traj = 12 if arms.nominal.nv <= 2 else 4 * arms.nominal.nv
+        return dataclasses.replace(self, feature=feature, n_trajectories=n_traj)
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LearningOptions:
@@ -73,8 +94,9 @@ def _datasets(arms: ArmPair, opts: LearningOptions, seed: int, extra: list[Traje
     lo, hi = training_box(arms.nominal)
     train = random_training_trajectories(rng, lo, hi, opts.n_trajectories)
     test = random_training_trajectories(rng, lo, hi, opts.n_test_trajectories)
-    data = residual_dataset(arms.nominal, arms.real, train + extra, rng, opts.sample_dt, opts.noise_std)
-    held_out = residual_dataset(arms.nominal, arms.real, test, rng, 0.05, opts.noise_std)
+    data = residual_dataset(arms.nominal, arms.real, train + extra, rng, opts.sample_dt,
+                            relative_noise=opts.relative_noise)
+    held_out = residual_dataset(arms.nominal, arms.real, test, rng, 0.05, data.noise_std)
     return data, held_out
 
 
@@ -89,6 +111,7 @@ def _gp_block(residual: GPResidual, rollout: Rollout, n_train: int, selection: s
         "mean_std": rollout.gp_std.mean(axis=0).tolist(),
         "feature": residual.feature,
         "objective": opts.objective,
+        "options": dataclasses.asdict(opts),
         "params": [
             {k: np.asarray(v).tolist() for k, v in gp.params_.items()} for gp in residual.gps
         ],
@@ -100,7 +123,7 @@ def offline_result(
     trajectory: Trajectory, include_test_trajectory: bool, selection: str,
 ) -> ScenarioResult:
     """Fit on offline data, then run ``trajectory`` with and without the GP correction."""
-    opts = LearningOptions.from_config(config)
+    opts = LearningOptions.from_config(config).resolved(arms)
     extra = [trajectory] if include_test_trajectory else []
     progress(label, "generating residual data")
     data, test = _datasets(arms, opts, config.seed, extra)
@@ -162,8 +185,9 @@ def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> tuple[
     feeds back into a larger error. Positions: 1 for sin/cos features, half the box for raw.
     Signal std: 15 % of the joint's largest nominal gravity torque over the box (a 10–20 %
     parameter mismatch). Noise std: the acceleration noise through M(q)'s diagonal plus the
-    torque noise. Bounds keep re-optimisation on a short window near these scales:
-    lengthscales × [1, 3], signal variance × [1/100, 4], noise variance × [1/10, 10].
+    relative torque noise of the largest gravity torque. Bounds keep re-optimisation on a short
+    window near these scales: lengthscales × [1, 3], signal variance × [1/100, 4], noise
+    variance × [1/10, 10].
 
     Returns:
         (params, param_bounds), one dict per joint each.
@@ -176,7 +200,7 @@ def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> tuple[
     qs = rng.uniform(lo, hi, size=(64, model.nv))
     g_max = np.abs([model.gravity(q) for q in qs]).max(axis=0)
     m_diag = np.diag(model.mass_matrix(0.5 * (lo + hi)))
-    noise = (opts.ddq_noise * m_diag) ** 2 + opts.noise_std**2
+    noise = (opts.ddq_noise * m_diag) ** 2 + (opts.relative_noise * g_max) ** 2
     params, bounds = [], []
     for j in range(model.nv):
         signal = float((0.15 * g_max[j]) ** 2 + 1e-6)
@@ -190,7 +214,7 @@ def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> tuple[
 
 def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
     """Start with no data and learn while running the reference trajectory (several passes)."""
-    opts = LearningOptions.from_config(config)
+    opts = LearningOptions.from_config(config).resolved(arms)
     traj = reference_trajectory(arms.nominal)
     params, bounds = residual_prior(arms, opts.feature, opts)
     residual = GPResidual(

@@ -37,8 +37,12 @@ def test_residual_targets_are_closed_form_inverse_dynamics_differences(small_dat
         want = [arm.mass_matrix(q) @ ddq + arm.coriolis(q, dq) + arm.gravity_torque(q)
                 for arm in (REAL, NOMINAL)]
         assert np.allclose(small_data.y_clean[k], want[0] - want[1], rtol=1e-9, atol=1e-9)
+    u_nominal = np.array([NOMINAL.mass_matrix(q) @ a + NOMINAL.coriolis(q, v) + NOMINAL.gravity_torque(q)
+                          for q, v, a in zip(small_data.q, small_data.dq, small_data.ddq, strict=True)])
+    expected = 0.01 * np.sqrt(np.mean(u_nominal**2, axis=0))  # the documented 1 % default
+    assert np.allclose(small_data.noise_std, expected, rtol=1e-9)
     noise = small_data.y - small_data.y_clean
-    assert 0.05 < noise.std() < 0.2  # the documented 0.1 N m default
+    assert np.allclose(noise.std(axis=0), expected, rtol=0.15)
 
 
 def test_feature_maps():

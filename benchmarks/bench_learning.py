@@ -1,0 +1,108 @@
+"""The report's experiments on the 2R arm, over several seeds, against the issue's targets.
+
+Run: ``.venv/bin/python benchmarks/bench_learning.py [--seeds 3]``; writes the ``learning``
+section of benchmarks/RESULTS.md. Each seed draws new training trajectories, noise and (for
+``gp-offline-random``) a new random active set; the reference and unseen trajectories are fixed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _results import machine_line, write_section  # noqa: E402
+
+from gp_ctc.report import EXPERIMENTS  # noqa: E402
+from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
+
+TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is compared with)
+    ("gp-offline-known", 50): 20.0,
+    ("gp-offline-unknown", 50): 5.0,
+    ("gp-online", 50): 10.0,
+}
+
+
+def _fmt(values) -> str:
+    return " / ".join(f"{v:.3g}" for v in values)
+
+
+def run(seeds: int) -> dict:
+    """metrics[(scenario, m)] = list of metrics dicts, one per seed."""
+    results: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(seeds):
+            for name, m in EXPERIMENTS:
+                config = RunConfig(seed=seed, active_points=m or 50, replay=False)
+                out = Path(tmp) / f"{name}-{m}-{seed}"
+                results.setdefault((name, m), []).append(run_scenario(name, config, out))
+                print(f"seed {seed} {name} m={m} done", file=sys.stderr, flush=True)
+    return results
+
+
+def table(results: dict) -> str:
+    rows = ["| scenario | m | RMS error [rad] (j1 / j2) | improvement, min–max over seeds | "
+            "test nMSE | mean GP std [N m] | fit [s] | real-time factor |",
+            "|---|---|---|---|---|---|---|---|"]
+    for (name, m), runs in results.items():
+        rms = np.mean([r["tracking"]["rms_error"] for r in runs], axis=0)
+        rtf = np.median([r["timing"]["realtime_factor"] for r in runs])
+        if runs[0]["gp"] is None:
+            rows.append(f"| {name} | – | {_fmt(rms)} | – | – | – | – | {rtf:.0f}× |")
+            continue
+        imp = np.array([r["improvement"] for r in runs])
+        nmse = [r["gp"]["test_nmse"] for r in runs if r["gp"]["test_nmse"] is not None]
+        std = np.mean([r["gp"]["mean_std"] for r in runs], axis=0)
+        fit = np.mean([r["gp"]["fit_seconds"] for r in runs])
+        spread = " / ".join(f"{lo:.3g}–{hi:.3g}" for lo, hi in zip(imp.min(0), imp.max(0), strict=True))
+        rows.append(f"| {name} | {m} | {_fmt(rms)} | {spread} | "
+                    f"{_fmt(np.mean(nmse, axis=0)) if nmse else '–'} | {_fmt(std)} | {fit:.2f} | "
+                    f"{rtf:.0f}× |")
+    return "\n".join(rows)
+
+
+def verdicts(results: dict) -> str:
+    lines = ["| target | measured (worst joint, worst seed) | status |", "|---|---|---|"]
+    for (name, m), target in TARGETS.items():
+        worst = float(np.min([r["improvement"] for r in results[(name, m)]]))
+        lines.append(f"| {name}, m = {m}: ≥ {target:.0f}× on both joints | {worst:.1f}× | "
+                     f"{'met' if worst >= target else 'NOT met'} |")
+    for m in (10, 50):
+        me = np.array([r["improvement"] for r in results[("gp-offline-known", m)]])
+        rnd = np.array([r["improvement"] for r in results[("gp-offline-random", m)]])
+        wins = int(np.sum(np.all(me > rnd, axis=1)))
+        ratio = np.exp(np.mean(np.log(me / rnd), axis=0))
+        lines.append(f"| ME beats random selection, m = {m} | ME / random improvement (geometric "
+                     f"mean) {_fmt(ratio)}; ME better on both joints in {wins}/{len(me)} seeds | "
+                     f"{'met' if wins == len(me) else ('mixed' if wins else 'NOT met')} |")
+    rtf = min(r["timing"]["realtime_factor"] for r in results[("gp-offline-known", 50)])
+    lines.append(f"| 1 kHz loop with the GP (m = 50) ≥ 20× real time | {rtf:.1f}× (slowest seed) | "
+                 f"{'met' if rtf >= 20 else 'NOT met'} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, default=3)
+    args = parser.parse_args()
+    warnings.simplefilter("ignore", RuntimeWarning)
+    results = run(args.seeds)
+    text = (
+        "## GP-corrected computed torque on the 2R arm (`benchmarks/bench_learning.py`)\n\n"
+        f"{machine_line()}\n\n"
+        f"Every experiment of `gp-ctc reproduce` for seeds 0–{args.seeds - 1}; RMS errors, nMSE "
+        "and std are means over seeds. Improvement = RMS error under the nominal model alone / "
+        "RMS error with the GP, on the same trajectory.\n\n"
+        f"{table(results)}\n\n### Targets\n\n{verdicts(results)}\n"
+    )
+    write_section("learning", text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
