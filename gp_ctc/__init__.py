@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from . import learning  # noqa: E402,F401  (registers the GP scenarios)
-from .arms import ArmPair, load_arm_pair, reference_trajectory, training_box
+from .arms import ArmPair, load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from .control import ComputedTorque, default_gains
 from .residual import GPResidual
 from .robot import RobotModel
@@ -38,5 +38,6 @@ __all__ = [
     "simulate",
     "tracking_metrics",
     "training_box",
+    "unseen_trajectory",
     "validate_urdf",
 ]

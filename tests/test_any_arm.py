@@ -81,3 +81,20 @@ def test_gp_scenario_on_ur5_uses_nv_gps(tmp_path):
     metrics = run_scenario("gp-offline-unknown", config, tmp_path)
     assert len(metrics["gp"]["n_active"]) == 6 and len(metrics["improvement"]) == 6
     assert json.loads((tmp_path / "metrics.json").read_text())["config"]["nv"] == 6
+
+
+def test_any_arm_script_walks_through_the_library(tmp_path):
+    """scripts/any_arm.py loads, perturbs, fits, controls and writes a replay for UR5."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "any_arm.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--robot", "ur5", "--trajectories", "2",
+         "--active-points", "10", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "with GP: RMS error" in proc.stdout
+    assert (tmp_path / "real.urdf").is_file() and (tmp_path / "replay.html").stat().st_size > 1e6

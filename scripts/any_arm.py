@@ -1,0 +1,64 @@
+"""Any URDF arm, as a library: load, perturb, generate data, fit, control, export a replay.
+
+    python scripts/any_arm.py --robot ur5 --out results/any_arm
+    python scripts/any_arm.py --urdf my_arm.urdf --package-dir ~/ws/src --out results/mine
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+import gp_ctc
+from gp_ctc.dataset import random_training_trajectories, residual_dataset
+from gp_ctc.replay import export_rollout_replay
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--robot", default="ur5", help="example-robot-data arm (ur5, panda, ...)")
+    parser.add_argument("--urdf", help="your own nominal URDF instead of --robot")
+    parser.add_argument("--package-dir", action="append", default=[], help="mesh package parent")
+    parser.add_argument("--active-points", type=int, default=100)
+    parser.add_argument("--trajectories", type=int, default=24, help="random training motions")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("results/any_arm"))
+    args = parser.parse_args()
+
+    # 1. Load the arm and make a "real" one: masses, COMs, inertias perturbed by 10-20 %,
+    #    written to OUT/real.urdf for inspection.
+    arms = gp_ctc.load_arm_pair(args.robot, args.urdf, package_dirs=tuple(args.package_dir),
+                                seed=args.seed, work_dir=args.out)
+    nominal, real = arms.nominal, arms.real
+    print(f"{arms.name}: {nominal.nv} joints, real arm in {arms.real_urdf}")
+
+    # 2. Residual data Δu = ID_real − ID_nominal along random motions in the explored box.
+    rng = np.random.default_rng(args.seed)
+    lo, hi = gp_ctc.training_box(nominal)
+    data = residual_dataset(nominal, real, random_training_trajectories(rng, lo, hi,
+                                                                        args.trajectories), rng)
+
+    # 3. One sparse GP per joint (greedy max-error active set, DTC hyperparameters).
+    residual = gp_ctc.GPResidual(nominal.nv, "raw", args.active_points, objective="dtc")
+    residual.fit(data)
+    print(f"fitted {nominal.nv} GPs on {len(data)} samples in {residual.fit_seconds:.1f} s")
+
+    # 4. Control an unseen motion with and without the learned correction.
+    traj = gp_ctc.unseen_trajectory(nominal)
+    runs = {}
+    for label, learned in (("nominal model", None), ("with GP", residual)):
+        controller = gp_ctc.ComputedTorque(nominal, kp=1000.0, kd=100.0, residual=learned)
+        runs[label] = gp_ctc.simulate(real, controller, traj)
+        rms = gp_ctc.tracking_metrics(runs[label])["rms_error"]
+        print(f"{label:>13}: RMS error per joint [rad] {np.array2string(np.array(rms), precision=2)}")
+
+    # 5. A self-contained HTML replay of the corrected run.
+    page = export_rollout_replay(real, runs["with GP"], args.out / "replay.html",
+                                 title=f"{arms.name}: GP-corrected computed torque")
+    print(f"replay: {page}")
+
+
+if __name__ == "__main__":
+    main()
