@@ -11,7 +11,7 @@ import numpy as np
 
 from .dataset import ResidualData, features
 from .files import write_text_atomic
-from .gp import SparseGP
+from .gp import SparseGP, StackedPredictor
 
 __all__ = ["GPResidual"]
 
@@ -57,6 +57,8 @@ class GPResidual:
         self.fit_seconds = 0.0
         self._periodic = feature == "periodic"
         self._has_data = False
+        self._stacked: StackedPredictor | None = None
+        self._online = False
 
     # ------------------------------------------------------------------ learning
     def inputs(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -72,7 +74,7 @@ class GPResidual:
         for j, gp in enumerate(self.gps):
             gp.fit(X, data.y[:, j])
         self.fit_seconds = time.perf_counter() - start
-        self._has_data = True
+        self._has_data, self._stacked = True, None
         return self
 
     def update(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, y: np.ndarray) -> int:
@@ -83,7 +85,7 @@ class GPResidual:
             y: Measured residual torque u_applied − ID_nominal(q, q̇, q̈) [N m], (nv,).
         """
         x = self._point(q, dq, ddq)
-        self._has_data = True
+        self._has_data, self._online = True, True
         return sum(bool(gp.update(x, float(y[j]))) for j, gp in enumerate(self.gps))
 
     # ------------------------------------------------------------------ prediction
@@ -103,6 +105,10 @@ class GPResidual:
         if not self._has_data:
             return out[0], out[1]
         x = self._point(q, dq, v)
+        if not self._online:  # fitted offline: all joints in one stacked evaluation
+            if self._stacked is None:
+                self._stacked = StackedPredictor(self.gps)
+            return self._stacked.predict_one(x)
         for j, gp in enumerate(self.gps):
             out[0, j], out[1, j] = gp.predict_one(x)
         return out[0], out[1]
@@ -159,6 +165,7 @@ class GPResidual:
         model.gps = [SparseGP.load(folder / f"gp_{j}.npz") for j in range(model.nv)]
         model.fit_seconds = float(meta.get("fit_seconds", 0.0))
         model._has_data = True
+        model._online = any(gp._online is not None for gp in model.gps)  # noqa: SLF001
         return model
 
 

@@ -13,12 +13,14 @@ from .objective import objective_and_grad, objective_value
 from .posterior import Posterior, build_posterior, predict_posterior
 from .selection import greedy_max_error
 from .sparse import SparseGP
+from .stacked import StackedPredictor
 
 __all__ = [
     "FORMAT_VERSION",
     "MultiOutputSparseGP",
     "Posterior",
     "SparseGP",
+    "StackedPredictor",
     "build_posterior",
     "greedy_max_error",
     "load_model",
