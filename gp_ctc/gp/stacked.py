@@ -12,28 +12,37 @@ __all__ = ["StackedPredictor"]
 
 
 class StackedPredictor:
-    """Mean and std of p fitted SparseGPs with equal active-set sizes at one shared input.
+    """Mean and std of p fitted SparseGPs (same input size d) at one shared input.
 
     Equivalent to calling each GP's :meth:`SparseGP.predict_one`, but in a handful of NumPy
-    operations on (p, m, d) arrays instead of p times as many, so its cost barely grows with p.
-    It is a snapshot: rebuild it after the GPs change (fit, update).
+    operations on (p, M, d) arrays instead of p times as many, so its cost barely grows with p.
+    GPs with fewer than M = max m active points are padded with far-away points whose weights
+    are zero. It is a snapshot: rebuild it after the GPs change (fit, update).
 
     Args:
-        gps: Fitted SparseGPs, all with the same input size d and active-set size m ≥ 1.
+        gps: Fitted SparseGPs with the same input size d and at least one active point each.
 
     Raises:
-        ValueError: If the GPs are unfitted or differ in d or m.
+        ValueError: If a GP is unfitted or empty, or the GPs differ in d.
     """
 
     def __init__(self, gps: Sequence[SparseGP]) -> None:
         caches = [gp._build_cache(inverses=True) for gp in gps]  # noqa: SLF001 (same package)
-        shapes = {c.Za.shape for c in caches}
-        if not caches or len(shapes) != 1 or caches[0].m == 0:
-            raise ValueError(f"StackedPredictor needs fitted GPs of one (m, d), got {shapes}")
-        self.m = caches[0].m
-        self.Za = np.stack([c.Za for c in caches])  # (p, m, d)
+        dims = {c.Za.shape[1] for c in caches}
+        if not caches or len(dims) != 1 or min(c.m for c in caches) == 0:
+            raise ValueError(f"StackedPredictor needs fitted, non-empty GPs of one input size, "
+                             f"got sizes {[c.Za.shape for c in caches]}")
+        p, M, d = len(caches), max(c.m for c in caches), dims.pop()
+        self.m = M
+        self.Za = np.full((p, M, d), 1e100)  # padding: exp(-huge) = 0 exactly
+        self.P = np.zeros((p, 2 * M + 1, M))
+        for j, c in enumerate(caches):
+            m = c.m
+            self.Za[j, :m] = c.Za
+            self.P[j, 0, :m] = c.P[0]
+            self.P[j, 1 : m + 1, :m] = c.P[1 : m + 1]
+            self.P[j, M + 1 : M + 1 + m, :m] = c.P[m + 1 :]
         self.inv_ls = np.stack([c.inv_ls for c in caches])[:, None, :]  # (p, 1, d)
-        self.P = np.stack([c.P for c in caches])  # (p, 2m + 1, m)
         self.signal_var = np.array([c.signal_var for c in caches])  # (p,)
 
     def predict_one(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -21,8 +21,20 @@ def test_stacked_equals_each_gps_predict_one():
             assert std[j] == pytest.approx(s, rel=1e-8, abs=1e-10)
 
 
-def test_stacked_rejects_unequal_sets():
-    """GPs with different active-set sizes cannot be stacked."""
-    X, y = smooth_data(100, 2, 9)
-    with pytest.raises(ValueError, match="one \\(m, d\\)"):
-        StackedPredictor([SparseGP(n_active=5).fit(X, y), SparseGP(n_active=6).fit(X, y)])
+def test_stacked_pads_unequal_active_sets():
+    """GPs with different active-set sizes stack (padded) and still match predict_one."""
+    X, y = smooth_data(200, 2, 9)
+    gps = [SparseGP(n_active=5).fit(X, y), SparseGP(n_active=12).fit(X, 2 * y)]
+    stacked = StackedPredictor(gps)
+    for x in smooth_data(5, 2, 10)[0]:
+        mean, std = stacked.predict_one(x)
+        for j, gp in enumerate(gps):
+            assert (mean[j], std[j]) == pytest.approx(gp.predict_one(x), rel=1e-8, abs=1e-10)
+
+
+def test_stacked_rejects_mixed_input_sizes():
+    """GPs of different input sizes cannot share one input."""
+    X, y = smooth_data(50, 2, 11)
+    X3, y3 = smooth_data(50, 3, 12)
+    with pytest.raises(ValueError, match="one input size"):
+        StackedPredictor([SparseGP(n_active=5).fit(X, y), SparseGP(n_active=5).fit(X3, y3)])
