@@ -56,6 +56,7 @@ class GPResidual:
         ]
         self.fit_seconds = 0.0
         self._periodic = feature == "periodic"
+        self.offset = np.zeros(self.nv)  # per-joint mean of the fitted targets [N m]
         self._has_data = False
         self._stacked: StackedPredictor | None = None
         self._online = False
@@ -66,13 +67,18 @@ class GPResidual:
         return features(self.feature, q, dq, ddq)
 
     def fit(self, data: ResidualData) -> GPResidual:
-        """Fit every joint's GP offline (active-set selection and hyperparameters)."""
+        """Fit every joint's GP offline (active-set selection and hyperparameters).
+
+        The GPs have a zero prior mean, so each joint's targets are centred first; the mean is
+        kept in ``offset`` and added back to every prediction.
+        """
         if data.y.shape[1] != self.nv:
             raise ValueError(f"data has {data.y.shape[1]} joints, the residual model {self.nv}")
         X = data.inputs(self.feature)
         start = time.perf_counter()
+        self.offset = data.y.mean(axis=0)
         for j, gp in enumerate(self.gps):
-            gp.fit(X, data.y[:, j])
+            gp.fit(X, data.y[:, j] - self.offset[j])
         self.fit_seconds = time.perf_counter() - start
         self._has_data, self._stacked = True, None
         return self
@@ -86,6 +92,7 @@ class GPResidual:
         """
         x = self._point(q, dq, ddq)
         self._has_data, self._online = True, True
+        y = np.asarray(y, dtype=np.float64) - self.offset
         return sum(bool(gp.update(x, float(y[j]))) for j, gp in enumerate(self.gps))
 
     # ------------------------------------------------------------------ prediction
@@ -108,10 +115,11 @@ class GPResidual:
         if not self._online:  # fitted offline: all joints in one stacked evaluation
             if self._stacked is None:
                 self._stacked = StackedPredictor(self.gps)
-            return self._stacked.predict_one(x)
+            mean, std = self._stacked.predict_one(x)
+            return mean + self.offset, std
         for j, gp in enumerate(self.gps):
             out[0, j], out[1, j] = gp.predict_one(x)
-        return out[0], out[1]
+        return out[0] + self.offset, out[1]
 
     def predict(
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
@@ -119,7 +127,7 @@ class GPResidual:
         """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
         X = self.inputs(q, dq, ddq)
         pairs = [gp.predict(X, return_std=True) for gp in self.gps]
-        return np.stack([p[0] for p in pairs], 1), np.stack([p[1] for p in pairs], 1)
+        return np.stack([p[0] for p in pairs], 1) + self.offset, np.stack([p[1] for p in pairs], 1)
 
     def test_nmse(self, data: ResidualData) -> list[float]:
         """Normalised mean squared error per joint on held-out data (noise-free targets)."""
@@ -146,7 +154,8 @@ class GPResidual:
         for j, gp in enumerate(self.gps):
             gp.save(folder / f"gp_{j}.npz")
         meta = {"format_version": RESIDUAL_FORMAT, "nv": self.nv, "feature": self.feature,
-                "n_active": self.n_active, "fit_seconds": self.fit_seconds}
+                "n_active": self.n_active, "fit_seconds": self.fit_seconds,
+                "offset": self.offset.tolist()}
         write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
         return folder
 
@@ -165,6 +174,7 @@ class GPResidual:
         model.gps = [SparseGP.load(folder / f"gp_{j}.npz") for j in range(model.nv)]
         model.fit_seconds = float(meta.get("fit_seconds", 0.0))
         model._has_data = True
+        model.offset = np.array(meta.get("offset", np.zeros(model.nv)), dtype=np.float64)
         model._online = any(gp._online is not None for gp in model.gps)  # noqa: SLF001
         return model
 

@@ -125,3 +125,16 @@ def test_active_points_must_be_positive(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "gp-offline-known", "--active-points", "0"])
     assert exc.value.code == 2 and "--active-points: must be >= 1" in capsys.readouterr().err
+
+
+def test_targets_are_centred_so_a_constant_offset_is_learnt_exactly(small_data):
+    """Adding a constant to every target shifts the predictions by exactly that constant."""
+    import copy
+
+    shifted = copy.copy(small_data)
+    shifted.y = small_data.y + np.array([100.0, -3.0])
+    a = GPResidual(2, "periodic", 10).fit(small_data)
+    b = GPResidual(2, "periodic", 10).fit(shifted)
+    q, dq, ddq = np.full(2, 40.0), np.full(2, 9.0), np.full(2, -30.0)  # far from the data
+    (ma, _), (mb, _) = a.predict_step(q, dq, ddq), b.predict_step(q, dq, ddq)
+    assert np.allclose(mb - ma, [100.0, -3.0], rtol=0, atol=1e-9)
