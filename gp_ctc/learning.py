@@ -30,7 +30,7 @@ class LearningOptions:
     Attributes:
         feature: GP input map, ``periodic`` ([sin q, cos q, q̇, q̈]), ``raw`` ([q, q̇, q̈]) or
             ``auto``: periodic when a joint's training range exceeds 2π (it wraps), else raw.
-            Measured (README): on the 2R, whose q1 sweeps 4π, periodic gives 5–50× lower test
+            Measured (README): on the 2R, whose q1 sweeps 4π, periodic gives 2–30× lower test
             nMSE (raw inputs must learn each turn separately); on UR5 and Panda, whose ranges
             stay within a turn, raw does as well or better with fewer inputs.
         n_trajectories: Random training trajectories (4 segments each, ~12 s of motion);
@@ -42,7 +42,7 @@ class LearningOptions:
         objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
             ``vfe`` (eq. 37). Measured on the 2R (README): with m = 10 active points VFE's trace
             penalty drives the noise to explain everything (test nMSE 1.0, no correction) while
-            DTC gives nMSE 3e-3; at m = 50 both work and DTC tracks better.
+            DTC gives nMSE 1e-3 / 8e-2; at m = 50 both fit and DTC tracks 8–10× better.
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.

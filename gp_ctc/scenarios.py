@@ -207,11 +207,14 @@ def run_scenario(
                          tuple(config.package_dirs), config.seed, out)
     result = SCENARIOS[name].run(arms, config, progress)
     rollout = result.rollout
-    rollout.meta.update({"scenario": name, "robot": arms.name,
-                         "real_urdf": str(arms.real_urdf), "package_dirs":
-                         [str(p) for p in (arms.real.source.package_dirs if arms.real.source else ())],
-                         "locked_joints": list(arms.real.source.locked_joints)
-                         if arms.real.source else []})
+    source = arms.real.source  # what `gp-ctc replay` needs to reload the arm
+    rollout.meta.update({
+        "scenario": name,
+        "robot": arms.name,
+        "real_urdf": str(arms.real_urdf),
+        "package_dirs": [str(p) for p in source.package_dirs] if source else [],
+        "locked_joints": list(source.locked_joints) if source else [],
+    })
     rollout.save(out / "rollout.npz")
     plot_tracking(rollout, out / "tracking.png", f"{name} · {arms.name}", result.baseline,
                   arms.nominal.joint_names)
