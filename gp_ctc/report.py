@@ -43,7 +43,7 @@ def summary_row(folder: str, metrics: dict) -> dict:
         "improvement": metrics.get("improvement"),
         "test_nmse": gp.get("test_nmse"),
         "mean_std": gp.get("mean_std"),
-        "fit_seconds": gp.get("fit_seconds"),
+        "fit_seconds": gp.get("fit_seconds") or None,  # online learning has no offline fit
         "realtime_factor": metrics["timing"]["realtime_factor"],
     }
 

@@ -22,7 +22,7 @@ _CSS = """
 :root { color-scheme: light; --ink: #1d2330; --muted: #5b6475; --rule: #d9dee7;
   --head: #f1f4f9; --accent: #2a6fdb; }
 * { box-sizing: border-box; }
-body { margin: 0 auto; max-width: 1100px; padding: 28px 24px 48px; color: var(--ink);
+body { margin: 0 auto; max-width: 1400px; padding: 28px 24px 48px; color: var(--ink);
   font: 15px/1.55 system-ui, -apple-system, "Segoe UI", Roboto, "Helvetica Neue", Arial,
   sans-serif; background: #fff; }
 h1 { font-size: 26px; margin: 0 0 18px; }
@@ -34,6 +34,7 @@ table { border-collapse: collapse; width: 100%; font-size: 14px; }
 th, td { padding: 6px 10px; border-bottom: 1px solid var(--rule); text-align: left;
   vertical-align: top; }
 th { background: var(--head); font-weight: 600; white-space: nowrap; }
+td:first-child { white-space: nowrap; }
 td.num, th.num { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 tbody tr:hover { background: #fafbfd; }
 .figures { display: flex; flex-wrap: wrap; gap: 16px; margin: 12px 0; }
