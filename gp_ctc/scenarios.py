@@ -129,20 +129,25 @@ def timed_simulation(plant, controller, trajectory: Trajectory, config: RunConfi
     return rollout, time.perf_counter() - start
 
 
+def _nominal_model_run(arms: ArmPair, config: RunConfig, progress: Progress, real_plant: bool,
+                       label: str) -> ScenarioResult:
+    """The reference trajectory under the nominal model alone, on the nominal or real plant."""
+    traj = reference_trajectory(arms.nominal)
+    plant = arms.real if real_plant else arms.nominal
+    progress(label, f"simulating {traj.duration:.1f} s on the {'real' if real_plant else 'nominal'} "
+             f"{arms.name}")
+    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal), traj, config)
+    return ScenarioResult(rollout, seconds)
+
+
 @register("fl-ideal", "Computed torque with the nominal model on the nominal plant (no mismatch)")
 def _fl_ideal(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
-    traj = reference_trajectory(arms.nominal)
-    progress("fl-ideal", f"simulating {traj.duration:.1f} s on the nominal {arms.name}")
-    rollout, seconds = timed_simulation(arms.nominal, config.controller(arms.nominal), traj, config)
-    return ScenarioResult(rollout, seconds)
+    return _nominal_model_run(arms, config, progress, False, "fl-ideal")
 
 
 @register("fl-mismatch", "Computed torque with the nominal model on the real (perturbed) plant")
 def _fl_mismatch(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
-    traj = reference_trajectory(arms.nominal)
-    progress("fl-mismatch", f"simulating {traj.duration:.1f} s on the real {arms.name}")
-    rollout, seconds = timed_simulation(arms.real, config.controller(arms.nominal), traj, config)
-    return ScenarioResult(rollout, seconds)
+    return _nominal_model_run(arms, config, progress, True, "fl-mismatch")
 
 
 def write_json(path: str | os.PathLike, payload: dict) -> Path:
