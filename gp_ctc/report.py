@@ -62,7 +62,7 @@ def reproduce(
 
     out = Path(out_dir)
     base = base or RunConfig()
-    rows, sections, skipped = [], [], []
+    rows, sections = [], []
     start = time.perf_counter()
     runnable = [(n, m) for n, m in EXPERIMENTS if n in SCENARIOS]
     skipped = [n for n, _ in EXPERIMENTS if n not in SCENARIOS]
