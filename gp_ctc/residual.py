@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import ResidualData, features
+from .dataset import FEATURE_MAPS, ResidualData, features
 from .files import write_text_atomic
 from .gp import SparseGP, StackedPredictor
 
@@ -55,7 +55,7 @@ class GPResidual:
             for j in range(self.nv)
         ]
         self.fit_seconds = 0.0
-        self._periodic = feature == "periodic"
+        self._map = FEATURE_MAPS[feature]  # one-point feature map of the control step
         self.offset = np.zeros(self.nv)  # per-joint mean of the fitted targets [N m]
         self._has_data = False
         self._stacked: StackedPredictor | None = None
@@ -90,17 +90,12 @@ class GPResidual:
             q, dq, ddq: Measured state, each (nv,).
             y: Measured residual torque u_applied − ID_nominal(q, q̇, q̈) [N m], (nv,).
         """
-        x = self._point(q, dq, ddq)
+        x = self._map(q, dq, ddq)
         self._has_data, self._online = True, True
         y = np.asarray(y, dtype=np.float64) - self.offset
         return sum(bool(gp.update(x, float(y[j]))) for j, gp in enumerate(self.gps))
 
     # ------------------------------------------------------------------ prediction
-    def _point(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        if self._periodic:
-            return np.concatenate((np.sin(q), np.cos(q), dq, ddq))
-        return np.concatenate((q, dq, ddq))
-
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -108,15 +103,15 @@ class GPResidual:
 
         Before any data (online learning not started) there is no correction: zeros for both.
         """
-        out = np.zeros((2, self.nv))
         if not self._has_data:
-            return out[0], out[1]
-        x = self._point(q, dq, v)
+            return np.zeros(self.nv), np.zeros(self.nv)
+        x = self._map(q, dq, v)
         if not self._online:  # fitted offline: all joints in one stacked evaluation
             if self._stacked is None:
                 self._stacked = StackedPredictor(self.gps)
             mean, std = self._stacked.predict_one(x)
             return mean + self.offset, std
+        out = np.empty((2, self.nv))
         for j, gp in enumerate(self.gps):
             out[0, j], out[1, j] = gp.predict_one(x)
         return out[0] + self.offset, out[1]

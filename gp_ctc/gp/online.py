@@ -164,13 +164,13 @@ def _push(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
 
 
 def _insert(
-    st: OnlineState, x: np.ndarray, y: float, kI: np.ndarray, idx: int, min_cond_var: float
+    st: OnlineState, x: np.ndarray, y: float, kI: np.ndarray, l_row: np.ndarray, idx: int,
+    min_cond_var: float,
 ) -> bool:
-    """Make the (already windowed) point ``x`` (with ``kI = k_I(x)``) active; False if it is
-    (near-)redundant."""
+    """Make the (already windowed) point ``x`` (with ``kI = k_I(x)``, ``l_row = L^-1 kI``)
+    active; False if it is (near-)redundant."""
     sf2, sn2 = st.signal_var, st.noise_var
     m = len(kI)
-    l_row = solve_lower(st.L, kI)
     kjj = sf2 + st.jitter
     if not kjj - float(l_row @ l_row) > min_cond_var * sf2:
         return False
@@ -253,9 +253,11 @@ def online_step(
     err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
     _push(st, x, y, k)
     inserted = False
-    novel = novelty > 0.0 and len(k) and _conditional_var(st, k) > novelty * st.signal_var
+    l_row = solve_lower(st.L, k) if novelty > 0.0 and len(k) else None
+    novel = l_row is not None and _conditional_var(st, l_row) > novelty * st.signal_var
     if novel or err > threshold * np.sqrt(st.noise_var):
-        inserted = _insert(st, x, y, k, idx, min_cond_var)
+        l_row = solve_lower(st.L, k) if l_row is None else l_row
+        inserted = _insert(st, x, y, k, l_row, idx, min_cond_var)
         if inserted and len(st.ya) > budget:
             _refresh_alpha(st)
             _delete(st, int(np.argmin(active_deletion_scores(st))))
@@ -263,9 +265,8 @@ def online_step(
     return inserted
 
 
-def _conditional_var(st: OnlineState, k: np.ndarray) -> float:
-    """Prior variance of f(x) given the active values, k(x, x) − ‖L⁻¹k_I(x)‖²."""
-    l_row = solve_lower(st.L, k)
+def _conditional_var(st: OnlineState, l_row: np.ndarray) -> float:
+    """Prior variance of f(x) given the active values, k(x, x) − ‖l_row‖², l_row = L⁻¹k_I(x)."""
     return st.signal_var + st.jitter - float(l_row @ l_row)
 
 
