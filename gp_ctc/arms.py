@@ -57,15 +57,17 @@ def load_arm_pair(
         URDFError / ValueError: for a bad file, name or a real arm of another structure.
     """
     if urdf is None and robot == PLANAR_2R:
-        nominal_path, pkgs, locked = planar_2r.NOMINAL_URDF, (), ()
+        nominal_path, pkgs, locked, reference = planar_2r.NOMINAL_URDF, (), (), None
         real_urdf = real_urdf or planar_2r.REAL_URDF
         name = PLANAR_2R
     elif urdf is None:
         src = example_robot_source(robot)
         nominal_path, pkgs, locked, name = src.urdf, src.package_dirs, src.locked_joints, robot.lower()
+        reference = src.reference_q
     else:
         nominal_path, pkgs, locked, name = Path(urdf), tuple(Path(p) for p in package_dirs), (), ""
-    nominal = RobotModel.from_urdf(nominal_path, pkgs, locked, name=name)
+        reference = None
+    nominal = RobotModel.from_urdf(nominal_path, pkgs, locked, name=name, reference_q=reference)
     if real_urdf is not None:
         check_same_structure(nominal_path, real_urdf)
         perturbation = {"kind": "file", "real_urdf": str(real_urdf)}
@@ -80,20 +82,28 @@ def load_arm_pair(
             "range": [0.10, 0.20],
             "links": {k: vars(v) for k, v in changes.items()},
         }
-    real = RobotModel.from_urdf(real_path, pkgs, locked, name=f"{nominal.name} (real)")
+    real = RobotModel.from_urdf(real_path, pkgs, locked, name=f"{nominal.name} (real)",
+                                reference_q=reference)
     return ArmPair(nominal.name, nominal, real, real_path, json.loads(json.dumps(perturbation)))
 
 
 def training_box(arm: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """Joint box [rad] for random training trajectories and default references, shape (nv,) each.
 
-    The 2R box spans the Table 3 motion with margin (q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2]);
-    other arms use the middle 80 % of each joint's limits, capped at ±π around the centre.
+    The 2R box spans the Table 3 motion with margin (q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2]).
+    Other arms: ± min(a quarter of the joint's range, 1 rad) around the arm's reference
+    configuration (example-robot-data's SRDF pose), shifted inside the limits, or around the
+    middle of the limits when there is none (a user's URDF). The reference pose matters: the
+    Panda's mid-limit pose has q2 = 0, where joints 1 and 3 share an axis and M(q) is nearly
+    singular along their difference, so any torque error there becomes a large tracking error;
+    its "ready" pose (q2 = −π/4, q4 = −3π/4) is where the arm is meant to work.
     """
     if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
         return np.array([-0.5, -2.0]), np.array([4 * np.pi + 0.5, 2.0])
     lo, hi = arm.lower_limits, arm.upper_limits
-    centre, half = 0.5 * (lo + hi), np.minimum(0.25 * (hi - lo), 1.0)
+    half = np.minimum(0.25 * (hi - lo), 1.0)
+    ref = arm.reference_configuration
+    centre = 0.5 * (lo + hi) if ref is None else np.clip(ref, lo + half, hi - half)
     return centre - half, centre + half
 
 

@@ -33,8 +33,14 @@ class LearningOptions:
             Measured (README): on the 2R, whose q1 sweeps 4π, periodic gives 2–30× lower test
             nMSE (raw inputs must learn each turn separately); on UR5 and Panda, whose ranges
             stay within a turn, raw does as well or better with fewer inputs.
-        n_trajectories: Random training trajectories (4 segments each, ~12 s of motion);
-            None: 12 for a 2-joint arm, 4 per joint for larger arms.
+        n_trajectories: Random training trajectories (4 segments each); None: 12 on a 2-joint
+            arm, 8 per joint on larger arms.
+        crossing_time: Speed of the random training motions: no joint moves faster on average
+            than crossing its whole training-box range in this many seconds [s]. None: 5 s on
+            a 2-joint arm (the Table 3 sweep speed), 2.5 s on larger arms, whose default unseen
+            trajectory moves every joint at once at 18 % of its box range per second. Measured
+            (README): with 5 s, 10–30 % of the Panda's unseen velocities lie outside the
+            training data and the GP made joint 1 track worse than no GP.
         sample_dt: Sampling period of the training data along each trajectory [s].
         relative_noise: Torque-measurement noise std of the training data, relative to each
             joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
@@ -54,6 +60,7 @@ class LearningOptions:
 
     feature: str = "auto"
     n_trajectories: int | None = None
+    crossing_time: float | None = None
     sample_dt: float = 0.02
     relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
@@ -73,10 +80,17 @@ class LearningOptions:
         feature = self.feature
         if feature == "auto":
             feature = "periodic" if np.any(hi - lo > 2 * np.pi) else "raw"
+        small = arms.nominal.nv <= 2
         n_traj = self.n_trajectories
         if n_traj is None:
-            n_traj = 12 if arms.nominal.nv <= 2 else 4 * arms.nominal.nv
-        return dataclasses.replace(self, feature=feature, n_trajectories=n_traj)
+            n_traj = 12 if small else 8 * arms.nominal.nv
+        crossing = self.crossing_time
+        if crossing is None:
+            crossing = 5.0 if small else 2.5
+        if not crossing > 0:
+            raise ValueError(f"crossing_time must be > 0 seconds, got {crossing}")
+        return dataclasses.replace(self, feature=feature, n_trajectories=n_traj,
+                                   crossing_time=crossing)
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LearningOptions:
@@ -92,8 +106,8 @@ def _datasets(arms: ArmPair, opts: LearningOptions, seed: int, extra: list[Traje
     """Training data (random trajectories + ``extra``) and held-out test data."""
     rng = np.random.default_rng(seed)
     lo, hi = training_box(arms.nominal)
-    train = random_training_trajectories(rng, lo, hi, opts.n_trajectories)
-    test = random_training_trajectories(rng, lo, hi, opts.n_test_trajectories)
+    train = random_training_trajectories(rng, lo, hi, opts.n_trajectories, opts.crossing_time)
+    test = random_training_trajectories(rng, lo, hi, opts.n_test_trajectories, opts.crossing_time)
     data = residual_dataset(arms.nominal, arms.real, train + extra, rng, opts.sample_dt,
                             relative_noise=opts.relative_noise)
     held_out = residual_dataset(arms.nominal, arms.real, test, rng, 0.05, data.noise_std)

@@ -32,11 +32,14 @@ class ArmSource:
         urdf: URDF file.
         package_dirs: Parents of the package folders ``package://`` names refer to.
         locked_joints: Joint names fixed at their reference position (e.g. Panda fingers).
+        reference_q: The arm's reference configuration of its moving (unlocked) joints [rad],
+            e.g. the SRDF pose example-robot-data ships (the Panda's "ready" pose), or None.
     """
 
     urdf: Path
     package_dirs: tuple[Path, ...] = ()
     locked_joints: tuple[str, ...] = ()
+    reference_q: tuple[float, ...] | None = None
 
 
 def example_robot_source(name: str) -> ArmSource:
@@ -47,12 +50,19 @@ def example_robot_source(name: str) -> ArmSource:
     from example_robot_data.robots_loader import ROBOTS
 
     loader = ROBOTS[_EXAMPLE_ARMS[key][0]]()
+    locked = _EXAMPLE_ARMS[key][1]
+    full = loader.robot.model
+    reference = [
+        float(loader.robot.q0[full.joints[j].idx_q])
+        for j in range(1, full.njoints) if full.names[j] not in locked
+    ]
     return ArmSource(
         urdf=Path(loader.df_path).resolve(),
         # URDFs name meshes as package://example-robot-data/robots/...: the parent of the
         # package folder is two levels above the loader's model path.
         package_dirs=(Path(loader.model_path).resolve().parent.parent,),
-        locked_joints=_EXAMPLE_ARMS[key][1],
+        locked_joints=locked,
+        reference_q=tuple(reference),
     )
 
 
@@ -101,6 +111,7 @@ class RobotModel:
         locked_joints: Sequence[str] = (),
         name: str = "",
         validate: bool = True,
+        reference_q: Sequence[float] | None = None,
     ) -> RobotModel:
         """Load an arm from a URDF file.
 
@@ -110,8 +121,11 @@ class RobotModel:
             locked_joints: Joints to fix at the neutral/reference configuration.
             name: Name of the arm; defaults to the URDF's robot name.
             validate: Check the file first (inertials, meshes) for clear errors.
+            reference_q: The arm's reference configuration [rad], shape (nv,), if known.
         """
-        source = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs), tuple(locked_joints))
+        ref = None if reference_q is None else tuple(float(v) for v in reference_q)
+        source = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs), tuple(locked_joints),
+                           ref)
         if validate:
             validate_urdf(source.urdf, source.package_dirs)
         dirs = [str(p) for p in source.package_dirs]
@@ -124,13 +138,17 @@ class RobotModel:
             raise URDFError(f"{source.urdf}: Pinocchio cannot load it: {exc}") from exc
         if locked_joints:
             model, visual = cls._lock(model, visual, locked_joints, source.urdf)
+        if ref is not None and len(ref) != model.nv:
+            raise ValueError(f"{source.urdf}: reference_q has {len(ref)} entries, the arm "
+                             f"{model.nv} joints")
         return cls(model, visual, name=name or model.name, source=source)
 
     @classmethod
     def from_example_robot_data(cls, name: str) -> RobotModel:
         """Load an example-robot-data arm by name (``ur5``, ``panda`` with fingers locked)."""
         src = example_robot_source(name)
-        return cls.from_urdf(src.urdf, src.package_dirs, src.locked_joints, name=name.lower())
+        return cls.from_urdf(src.urdf, src.package_dirs, src.locked_joints, name=name.lower(),
+                             reference_q=src.reference_q)
 
     @staticmethod
     def _lock(model, visual, joints: Sequence[str], urdf: Path):
@@ -157,6 +175,12 @@ class RobotModel:
     def joint_names(self) -> list[str]:
         """Names of the moving joints, in velocity order."""
         return [self.model.names[i] for i in range(1, self.model.njoints)]
+
+    @property
+    def reference_configuration(self) -> np.ndarray | None:
+        """The arm's reference configuration [rad], shape (nv,), or None if its source has none."""
+        ref = None if self.source is None else self.source.reference_q
+        return None if ref is None else np.array(ref)
 
     @property
     def lower_limits(self) -> np.ndarray:

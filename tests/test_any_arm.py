@@ -74,6 +74,49 @@ def test_default_trajectories_stay_inside_joint_limits(robot, nv, tmp_path):
         assert np.all((q >= lo - 1e-12) & (q <= hi + 1e-12))
 
 
+def test_panda_box_is_centred_on_its_ready_pose(tmp_path):
+    """The Panda's default motions centre on its SRDF reference pose (shifted inside the
+    limits), not on the mid-limit pose where joints 1 and 3 share an axis."""
+    arms = load_arm_pair("panda", work_dir=tmp_path)
+    ready = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+    np.testing.assert_allclose(arms.nominal.reference_configuration, ready, atol=1e-4)
+    np.testing.assert_array_equal(arms.real.reference_configuration,
+                                  arms.nominal.reference_configuration)
+    lo, hi = training_box(arms.nominal)
+    assert np.all(lo >= arms.nominal.lower_limits) and np.all(hi <= arms.nominal.upper_limits)
+    span = arms.nominal.upper_limits - arms.nominal.lower_limits
+    np.testing.assert_allclose(hi - lo, 2 * np.minimum(0.25 * span, 1.0))
+    centre = 0.5 * (lo + hi)
+    np.testing.assert_allclose(centre[[0, 1, 2, 4, 5, 6]], ready[[0, 1, 2, 4, 5, 6]], atol=1e-4)
+    assert centre[3] > ready[3]  # q4 = -3π/4 is within 1 rad of its lower limit: shifted up
+
+
+def test_user_urdf_box_is_centred_in_the_limits(tmp_path):
+    """Without a reference pose (a user's URDF) the box is the middle of the limits."""
+    arm = RobotModel.from_urdf(_user_urdf(tmp_path, "arm.urdf", lambda t: t))
+    assert arm.reference_configuration is None
+    lo, hi = training_box(arm)
+    np.testing.assert_allclose(0.5 * (lo + hi), 0.5 * (arm.lower_limits + arm.upper_limits))
+
+
+def test_reference_configuration_of_wrong_size_is_rejected():
+    """A reference pose must have one entry per joint; the error names the file."""
+    with pytest.raises(ValueError, match="planar_2r_nominal.urdf: reference_q has 3 entries"):
+        RobotModel.from_urdf(NOMINAL_URDF, reference_q=[0.0, 0.0, 0.0])
+
+
+def test_learning_defaults_depend_on_the_arm(tmp_path):
+    """2R: 12 trajectories at the Table 3 sweep speed; larger arms: 8 per joint, twice as fast."""
+    from gp_ctc.learning import LearningOptions
+
+    two = LearningOptions().resolved(load_arm_pair())
+    ur5 = LearningOptions().resolved(load_arm_pair("ur5", work_dir=tmp_path))
+    assert (two.n_trajectories, two.crossing_time) == (12, 5.0)
+    assert (ur5.n_trajectories, ur5.crossing_time) == (48, 2.5)
+    with pytest.raises(ValueError, match="crossing_time"):
+        LearningOptions(crossing_time=0.0).resolved(load_arm_pair())
+
+
 def test_gp_scenario_on_ur5_uses_nv_gps(tmp_path):
     """gp-offline-unknown on UR5 fits 6 GPs and reports per-joint figures for 6 joints."""
     config = RunConfig(robot="ur5", duration=0.3, active_points=10, replay=False,

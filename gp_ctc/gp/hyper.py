@@ -11,6 +11,7 @@ __all__ = [
     "ABS_NOISE_FLOOR",
     "check_params",
     "default_params",
+    "init_candidates",
     "init_params",
     "log_bounds",
     "optimize_params",
@@ -84,13 +85,32 @@ def init_params(X: np.ndarray, y: np.ndarray) -> dict:
     return {"lengthscales": ls, "signal_var": vy, "noise_var": 0.1 * vy}
 
 
+def init_candidates(X: np.ndarray, y: np.ndarray) -> list[dict]:
+    """Starts for a multi-start fit: :func:`init_params`' lengthscales times 0.5, 1 and 2, each
+    with noise 1 %, 10 % and 50 % of var(y) (the signal variance taking the rest).
+
+    One start is not enough: when the true noise is far above the assumed one, max-error
+    selection picks noise outliers and the optimiser slides into the all-noise optimum (signal
+    variance -> 0); a start near the true noise level avoids it.
+    """
+    vy, base = _y_var(y), init_params(X, y)["lengthscales"]
+    return [{"lengthscales": c * base, "signal_var": (1.0 - f) * vy, "noise_var": f * vy}
+            for c in (0.5, 1.0, 2.0) for f in (0.01, 0.1, 0.5)]
+
+
 def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
     """L-BFGS-B bounds in log space: lengthscales within 1e-3..1e3 of the input spread,
-    signal variance 1e-6..1e2 of var(y) (a prior std at most 10x the data std keeps the factors
-    well conditioned), noise variance from ``max(1e-6 var(y), 1e-10)`` to ``10 var(y)``."""
+    signal variance 1e-6..1e4 of var(y), noise variance from ``max(1e-6 var(y), 1e-10)`` to
+    ``10 var(y)``.
+
+    A signal variance far above var(y) is how an RBF kernel represents a function that is
+    nearly linear over the data (long lengthscale l, slope ~ sqrt(signal_var) / l), such as a
+    torque residual in q̈: measured on the Panda's base joint, the optimum lies near 900 var(y),
+    and capping it at 100 var(y) doubled the error the GP left there. A prior std at most 100x
+    the data std still keeps the factors well conditioned (jitter is added if not)."""
     s, vy = _spread(X), _y_var(y)
     b = [(float(np.log(1e-3 * si)), float(np.log(1e3 * si))) for si in s]
-    b.append((float(np.log(1e-6 * vy)), float(np.log(1e2 * vy))))
+    b.append((float(np.log(1e-6 * vy)), float(np.log(1e4 * vy))))
     b.append((float(np.log(max(1e-6 * vy, ABS_NOISE_FLOOR))), float(np.log(10.0 * vy))))
     return b
 

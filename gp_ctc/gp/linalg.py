@@ -55,13 +55,19 @@ def _potrf(A: np.ndarray) -> np.ndarray | None:
     return c if info == 0 else None
 
 
+WARN_JITTER = 1e-8
+"""Relative jitter (of the mean diagonal) above which :func:`safe_cholesky` warns."""
+
+
 def safe_cholesky(
     A: np.ndarray, *, what: str = "K_I", max_tries: int = 12
 ) -> tuple[np.ndarray, float]:
     """Lower Cholesky factor of a symmetric matrix, adding diagonal jitter only if needed.
 
-    Jitter starts at ``1e-10 * mean(diag(A))`` and grows tenfold per failed attempt; a
-    ``RuntimeWarning`` names the matrix and the jitter finally used.
+    Jitter starts at ``1e-10 * mean(diag(A))`` and grows tenfold per failed attempt. A
+    ``RuntimeWarning`` names the matrix and the jitter finally used when it exceeds
+    ``1e-8 * mean(diag(A))``: below that the change is far under the noise of any GP built on
+    the factor, and the optimiser's trial steps hit such near-singular K_I routinely.
 
     Args:
         A: Symmetric positive (semi-)definite matrix, shape (m, m).
@@ -85,6 +91,8 @@ def safe_cholesky(
     for _ in range(max_tries):
         L = _potrf(A + jitter * eye)
         if L is not None:
+            if jitter <= WARN_JITTER * scale:
+                return L, jitter
             warnings.warn(
                 f"Cholesky factorisation of {what} failed; added jitter {jitter:.3g} to its "
                 "diagonal (near-duplicate inputs or very long lengthscales?)",

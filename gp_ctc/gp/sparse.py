@@ -53,7 +53,8 @@ class SparseGP:
         objective: ``"vfe"`` (Titsias bound) or ``"dtc"`` (eq. 20).
         optimize: Fit hyperparameters by L-BFGS-B (EM alternation with the selection).
         params: Hyperparameters ``{"lengthscales", "signal_var", "noise_var"}``: initial
-            values when ``optimize`` else fixed; ``None`` initialises from the data.
+            values when ``optimize`` else fixed; ``None`` initialises from the data (see
+            ``multi_start``).
         seed: Seed of ``numpy.random.default_rng`` (random selection, optimisation subsets).
         window: Online: number of most recent points kept (bounded memory); the online
             statistics are over this window.
@@ -68,6 +69,11 @@ class SparseGP:
             ``{"lengthscales": (lo, hi), "signal_var": (lo, hi), "noise_var": (lo, hi)}`` in
             natural units; None derives them from the data (:func:`hyper.log_bounds`). Prior
             knowledge here keeps re-optimisation on a short window from degenerate optima.
+        multi_start: With ``params=None`` and ``optimize``, :meth:`fit` starts from the best of
+            :func:`hyper.init_candidates` (9 lengthscale/noise starts), scored by the objective
+            on a random active set of size m; False uses :func:`hyper.init_params` alone. A
+            single start can slide into the all-noise optimum when the noise is far from its
+            assumed 10 %.
         max_em_rounds: Maximum select/optimise rounds in :meth:`fit`.
         em_tol: Stop EM when the objective improves by less than ``em_tol * max(1, |F|)``.
         maxiter: L-BFGS-B iterations per EM round.
@@ -110,6 +116,7 @@ class SparseGP:
         insert_threshold: float = 2.0,
         novelty_threshold: float = 0.0,
         param_bounds: dict | None = None,
+        multi_start: bool = True,
         max_em_rounds: int = 5,
         em_tol: float = 1e-4,
         maxiter: int = 100,
@@ -136,7 +143,7 @@ class SparseGP:
         if not 0.0 <= novelty_threshold <= 1.0:
             raise ValueError(f"novelty_threshold must be in [0, 1], got {novelty_threshold}")
         self.novelty_threshold = float(novelty_threshold)
-        self.param_bounds = param_bounds
+        self.param_bounds, self.multi_start = param_bounds, bool(multi_start)
         self.em_tol, self.maxiter = float(em_tol), int(maxiter)
         self.max_opt_points, self.min_auto_points = max_opt_points, int(min_auto_points)
         self.refactor_every, self.min_cond_var = int(refactor_every), float(min_cond_var)
@@ -181,19 +188,24 @@ class SparseGP:
         self._reset()
         self.d_ = d
         rng = np.random.default_rng(self.seed)
-        params = hyper.init_params(X, y) if self.params is None else hyper.check_params(
-            self.params, d)
-        if active is not None:
-            idx = check_active(active, n)
+        m = n if self.n_active is None else self.n_active
+        if m > n and active is None:
+            raise ValueError(f"n_active={m} exceeds the number of training points n={n}; "
+                             "pass n_active=None to make every point active")
+        given = None if active is None else check_active(active, n)
+        if self.params is not None:
+            params = hyper.check_params(self.params, d)
+        elif self.optimize and self.multi_start:
+            params = self._best_start(X, y, m, given, rng)
+        else:
+            params = hyper.init_params(X, y)
+        if given is not None:
+            idx = given
             if self.optimize:
                 Xo, yo = self._opt_subset(X, y, rng)
                 params, _ = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
                                                   self.maxiter, self._bounds(X, y))
         else:
-            m = n if self.n_active is None else self.n_active
-            if m > n:
-                raise ValueError(f"n_active={m} exceeds the number of training points n={n}; "
-                                 "pass n_active=None to make every point active")
             idx, params = self._select_and_optimize(X, y, m, params, rng)
         self.params_ = params
         self._active, self._active_y = idx, y[idx].copy()
@@ -208,6 +220,15 @@ class SparseGP:
         if self.param_bounds is None:
             return hyper.log_bounds(X, y)
         return hyper.user_log_bounds(self.param_bounds, X.shape[1])
+
+    def _best_start(self, X, y, m, given, rng) -> dict:
+        """The :func:`hyper.init_candidates` start with the best objective, on the ``given``
+        active set or else on a random one of size m."""
+        Xo, yo = self._opt_subset(X, y, rng)
+        Xa = X[given] if given is not None else Xo[random_active(len(Xo), min(m, len(Xo)), rng)]
+        starts = hyper.init_candidates(X, y)
+        scores = [objective_value(Xo, yo, Xa, p, self.objective) for p in starts]
+        return starts[int(np.nanargmax(scores))]
 
     def _opt_subset(self, X, y, rng) -> tuple[np.ndarray, np.ndarray]:
         """At most ``max_opt_points`` random rows for hyperparameter optimisation."""

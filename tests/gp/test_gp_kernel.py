@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from gp_reference import dense_kernel
@@ -76,8 +78,18 @@ def test_append_and_delete_match_refactorisation():
 
 
 def test_safe_cholesky_adds_jitter_with_warning():
-    """A singular matrix gets diagonal jitter and a RuntimeWarning saying so."""
+    """A matrix that needs more than negligible jitter gets it with a RuntimeWarning."""
+    A = np.ones((4, 4)) - 1e-6 * np.eye(4)  # indefinite: needs jitter > 1e-6
     with pytest.warns(RuntimeWarning, match="jitter"):
+        L, jitter = safe_cholesky(A)
+    assert jitter > 1e-6
+    np.testing.assert_allclose(L @ L.T, A + jitter * np.eye(4), atol=1e-12)
+
+
+def test_safe_cholesky_tiny_jitter_is_silent():
+    """A merely singular matrix gets the smallest jitter and no warning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
         L, jitter = safe_cholesky(np.ones((4, 4)))
-    assert jitter > 0
+    assert 0 < jitter <= 1e-8
     np.testing.assert_allclose(L @ L.T, np.ones((4, 4)) + jitter * np.eye(4), atol=1e-12)

@@ -17,7 +17,7 @@ def test_stacked_equals_each_gps_predict_one():
         mean, std = stacked.predict_one(x)
         for j, gp in enumerate(gps):
             m, s = gp.predict_one(x)
-            assert mean[j] == pytest.approx(m, rel=1e-10, abs=1e-12)
+            assert mean[j] == pytest.approx(m, rel=1e-10, abs=1e-10)  # targets are O(1-10)
             assert std[j] == pytest.approx(s, rel=1e-8, abs=1e-10)
 
 
