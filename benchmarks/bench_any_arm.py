@@ -18,23 +18,36 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _results import machine_line, write_section  # noqa: E402
 
-from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
+from gp_ctc.arms import load_arm_pair, unseen_trajectory  # noqa: E402
+from gp_ctc.scenarios import RunConfig, run_scenario, timed_simulation  # noqa: E402
+from gp_ctc.simulation import tracking_metrics  # noqa: E402
 
 TARGET = 3.0
 M = 100
 
 
+def perfect_model_rms(robot: str, seed: int, work_dir: Path) -> list[float]:
+    """RMS error on the unseen trajectory with the real arm's own model in the controller: the
+    floor a perfect residual would reach (zero-order hold and RK4 error only)."""
+    arms = load_arm_pair(robot, seed=seed, work_dir=work_dir)
+    config = RunConfig(robot=robot, seed=seed)
+    rollout, _ = timed_simulation(arms.real, config.controller(arms.real),
+                                  unseen_trajectory(arms.nominal), config)
+    return tracking_metrics(rollout)["rms_error"]
+
+
 def run(robots: list[str], seeds: int) -> dict:
-    """results[robot] = list of (fl-mismatch metrics, gp-offline-unknown metrics) per seed."""
+    """results[robot] = list of (fl-mismatch, gp-offline-unknown metrics, perfect-model RMS)."""
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for robot in robots:
             for seed in range(seeds):
                 config = RunConfig(robot=robot, seed=seed, active_points=M, replay=False)
-                pair = tuple(run_scenario(name, config, Path(tmp) / f"{robot}-{name}-{seed}")
-                             for name in ("fl-mismatch", "gp-offline-unknown"))
-                results.setdefault(robot, []).append(pair)
-                imp = pair[1]["improvement"]
+                fl, gp = (run_scenario(name, config, Path(tmp) / f"{robot}-{name}-{seed}")
+                          for name in ("fl-mismatch", "gp-offline-unknown"))
+                floor = perfect_model_rms(robot, seed, Path(tmp))
+                results.setdefault(robot, []).append((fl, gp, floor))
+                imp = gp["improvement"]
                 print(f"{robot} seed {seed}: improvement {np.round(imp, 2)}", file=sys.stderr,
                       flush=True)
     return results
@@ -46,26 +59,31 @@ def _fmt(values, spec: str = ".3g") -> str:
 
 def markdown(results: dict) -> str:
     rows = ["| arm | seed | fl-mismatch RMS [rad] | unseen, no GP, RMS [rad] | unseen, GP, RMS [rad] | "
-            "improvement (per joint) | test nMSE | fit [s] | GP loop real-time factor |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "improvement (per joint) | perfect model's improvement | test nMSE | fit [s] | "
+            "GP loop real-time factor |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     verdict = ["| arm | seeds meeting ≥ 3× on every joint | worst joint (worst seed) |", "|---|---|---|"]
     for robot, runs in results.items():
         met = 0
-        for seed, (fl, gp) in enumerate(runs):
+        for seed, (fl, gp, floor) in enumerate(runs):
             imp = np.array(gp["improvement"])
+            best = np.array(gp["baseline"]["rms_error"]) / np.array(floor)
             met += bool(np.all(imp >= TARGET))
             marked = " / ".join(f"**{v:.3g}**" if v < TARGET else f"{v:.3g}" for v in imp)
             rows.append(
                 f"| {robot} | {seed} | {_fmt(fl['tracking']['rms_error'], '.2e')} | "
                 f"{_fmt(gp['baseline']['rms_error'], '.2e')} | {_fmt(gp['tracking']['rms_error'], '.2e')} | "
-                f"{marked} | {_fmt(gp['gp']['test_nmse'], '.2g')} | {gp['gp']['fit_seconds']:.0f} | "
+                f"{marked} | {_fmt(best, '.0f')} | {_fmt(gp['gp']['test_nmse'], '.2g')} | "
+                f"{gp['gp']['fit_seconds']:.0f} | "
                 f"{gp['timing']['realtime_factor']:.1f}× |")
-        worst = min(float(np.min(gp["improvement"])) for _, gp in runs)
+        worst = min(float(np.min(gp["improvement"])) for _, gp, _ in runs)
         verdict.append(f"| {robot} | {met} of {len(runs)} | {worst:.2f}× |")
     return (
         "## UR5 and Panda: fl-mismatch and gp-offline-unknown, m = 100 "
         "(`benchmarks/bench_any_arm.py`)\n\n"
-        f"{machine_line()}. Bold: below the 3× target. Each seed is a different real arm.\n\n"
+        f"{machine_line()}. Bold: below the 3× target. Each seed is a different real arm. "
+        "*Perfect model*: the real arm's own model in the controller (what an exact residual "
+        "would give; only the zero-order hold and RK4 errors remain).\n\n"
         + "\n".join(rows) + "\n\n### Target: ≥ 3× on every joint\n\n" + "\n".join(verdict) + "\n"
     )
 

@@ -105,9 +105,9 @@ def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
 
     A signal variance far above var(y) is how an RBF kernel represents a function that is
     nearly linear over the data (long lengthscale l, slope ~ sqrt(signal_var) / l), such as a
-    torque residual in q̈: measured on the Panda's base joint, the optimum lies near 900 var(y),
-    and capping it at 100 var(y) doubled the error the GP left there. A prior std at most 100x
-    the data std still keeps the factors well conditioned (jitter is added if not)."""
+    torque residual in q̈: on the Panda's base joint the optimum lies near 900 var(y), which a
+    cap of 100 var(y) (an earlier bound) cut off. A prior std at most 100x the data std still
+    keeps the factors well conditioned (jitter is added if not)."""
     s, vy = _spread(X), _y_var(y)
     b = [(float(np.log(1e-3 * si)), float(np.log(1e3 * si))) for si in s]
     b.append((float(np.log(1e-6 * vy)), float(np.log(1e4 * vy))))
