@@ -46,9 +46,9 @@ class LearningOptions:
             joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
         n_test_trajectories: Held-out random trajectories for the test nMSE.
         objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
-            ``vfe`` (eq. 37). Measured on the 2R (README): with m = 10 active points VFE's trace
-            penalty drives the noise to explain everything (test nMSE 1.0, no correction) while
-            DTC gives nMSE 1e-3 / 8e-2; at m = 50 both fit and DTC tracks 8–10× better.
+            ``vfe`` (eq. 37). Measured on the 2R (README, ``benchmarks/bench_choices.py``): with
+            periodic inputs the two are close; with raw inputs, those of every larger arm, VFE
+            tracks 3–6× worse at m = 50.
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.

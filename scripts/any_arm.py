@@ -22,7 +22,7 @@ def main() -> None:
     parser.add_argument("--urdf", help="your own nominal URDF instead of --robot")
     parser.add_argument("--package-dir", action="append", default=[], help="mesh package parent")
     parser.add_argument("--active-points", type=int, default=100)
-    parser.add_argument("--trajectories", type=int, default=24, help="random training motions")
+    parser.add_argument("--trajectories", type=int, default=48, help="random training motions")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("results/any_arm"))
     args = parser.parse_args()
@@ -34,11 +34,12 @@ def main() -> None:
     nominal, real = arms.nominal, arms.real
     print(f"{arms.name}: {nominal.nv} joints, real arm in {arms.real_urdf}")
 
-    # 2. Residual data Δu = ID_real − ID_nominal along random motions in the explored box.
+    # 2. Residual data Δu = ID_real − ID_nominal along random motions in the explored box,
+    #    as fast as the unseen test motion (no joint crosses its box faster than in 2.5 s).
     rng = np.random.default_rng(args.seed)
     lo, hi = gp_ctc.training_box(nominal)
-    data = residual_dataset(nominal, real, random_training_trajectories(rng, lo, hi,
-                                                                        args.trajectories), rng)
+    motions = random_training_trajectories(rng, lo, hi, args.trajectories, crossing_time=2.5)
+    data = residual_dataset(nominal, real, motions, rng)
 
     # 3. One sparse GP per joint (greedy max-error active set, DTC hyperparameters).
     residual = gp_ctc.GPResidual(nominal.nv, "raw", args.active_points, objective="dtc")

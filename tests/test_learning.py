@@ -137,4 +137,6 @@ def test_targets_are_centred_so_a_constant_offset_is_learnt_exactly(small_data):
     b = GPResidual(2, "periodic", 10).fit(shifted)
     q, dq, ddq = np.full(2, 40.0), np.full(2, 9.0), np.full(2, -30.0)  # far from the data
     (ma, _), (mb, _) = a.predict_step(q, dq, ddq), b.predict_step(q, dq, ddq)
-    assert np.allclose(mb - ma, [100.0, -3.0], rtol=0, atol=1e-5)  # optimiser tolerance
+    # Without centring the far-away prediction would revert to 0, off by the whole shift; the
+    # optimiser sees targets that differ in rounding only, so its optima agree to ~1e-4 N m.
+    assert np.allclose(mb - ma, [100.0, -3.0], rtol=0, atol=1e-3)
