@@ -21,8 +21,10 @@ __all__ = [
 
 # Torque-measurement noise std, relative to each joint's RMS torque along the data: 1 %, the
 # order of a joint-torque sensor's or a current-based estimate's noise. A sensor's noise scales
-# with its range, so wrist joints (small torques) get small absolute noise: on the 2R about
-# 0.2 / 0.03 N m, on the UR5 0.3 N m at the shoulder and 0.01 N m at the wrist.
+# with its range, so wrist joints (small torques) get small absolute noise. With the scenarios'
+# default data (seed 0): 0.30 / 0.065 N m on the 2R; 0.51 N m at the UR5's shoulder and
+# 0.0026 / 0.0003 N m at its last two joints. The RMS is taken along the data, so faster
+# training motions (larger inertial torques) also mean more noise on inertia-dominated joints.
 DEFAULT_RELATIVE_NOISE = 0.01
 
 
