@@ -5,11 +5,12 @@ from __future__ import annotations
 import os
 import platform
 import re
-import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["RESULTS_PATH", "machine_line", "write_section"]
+from gp_ctc.files import write_text_atomic
+
+__all__ = ["RESULTS_PATH", "fmt_values", "machine_line", "write_section"]
 
 RESULTS_PATH = Path(__file__).with_name("RESULTS.md")
 _HEADER = (
@@ -17,6 +18,11 @@ _HEADER = (
     "Each section is rewritten by the script named in it; figures are measured on the machine "
     "named in the section, never edited by hand.\n"
 )
+
+
+def fmt_values(values, spec: str = ".3g") -> str:
+    """Per-joint figures as ``a / b / c`` in one number format."""
+    return " / ".join(format(v, spec) for v in values)
 
 
 def machine_line() -> str:
@@ -40,6 +46,4 @@ def write_section(name: str, markdown: str, path: Path = RESULTS_PATH) -> None:
     text = path.read_text() if path.exists() else _HEADER
     pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
     text = pattern.sub(lambda _: block, text) if pattern.search(text) else f"{text.rstrip()}\n\n{block}\n"
-    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as tmp:
-        tmp.write(text)
-    os.replace(tmp.name, path)
+    write_text_atomic(path, text)

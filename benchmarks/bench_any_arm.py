@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
 
 from gp_ctc.arms import load_arm_pair, unseen_trajectory  # noqa: E402
@@ -51,10 +52,6 @@ def run(robots: list[str], seeds: int) -> dict:
                 print(f"{robot} seed {seed}: improvement {np.round(imp, 2)}", file=sys.stderr,
                       flush=True)
     return results
-
-
-def _fmt(values, spec: str = ".3g") -> str:
-    return " / ".join(format(v, spec) for v in values)
 
 
 def markdown(results: dict) -> str:

@@ -14,13 +14,10 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
 
 from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
-
-
-def _fmt(values, spec: str = ".3g") -> str:
-    return " / ".join(format(v, spec) for v in values)
 
 
 def run(seed: int) -> str:

@@ -136,11 +136,9 @@ def bench_scaling(Xs, ys) -> list[dict]:
 
 def plot_scaling(rows: list[dict], path: Path) -> None:
     """Two panels: fit time vs n (per m) and vs m at n = 10,000."""
-    import matplotlib
     import matplotlib.ticker
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gp_ctc.plots import plt, save_figure  # gp_ctc.plots selects the Agg backend
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     for m in (50, 200):
@@ -160,8 +158,7 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     b.grid(True, which="both", alpha=0.3)
     fig.suptitle("SparseGP.fit: selection + hyperparameters (EM), d = 6, 1 BLAS thread")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def _met(ok: bool) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
 
 from gp_ctc.report import EXPERIMENTS  # noqa: E402
@@ -26,10 +27,6 @@ TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is co
     ("gp-offline-unknown", 50): 5.0,
     ("gp-online", 50): 10.0,
 }
-
-
-def _fmt(values) -> str:
-    return " / ".join(f"{v:.3g}" for v in values)
 
 
 def run(seeds: int) -> dict:

@@ -43,8 +43,8 @@ def _add_arm_flags(p: argparse.ArgumentParser) -> None:
                    help="parent folder of a mesh package named by package:// (repeatable)")
 
 
-def add_run_flags(p: argparse.ArgumentParser) -> None:
-    """Flags of ``gp-ctc run`` (shared with the scripts in scripts/)."""
+def _add_run_flags(p: argparse.ArgumentParser) -> None:
+    """Flags of ``gp-ctc run`` (the scripts in scripts/ reach them through ``main``)."""
     p.add_argument("--out", type=Path, help="output folder (default: results/SCENARIO)")
     p.add_argument("--active-points", type=_positive_int, default=50, help="GP active-set size m")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="scenarios with one-line descriptions")
     run = sub.add_parser("run", help="run one scenario")
     run.add_argument("scenario")
-    add_run_flags(run)
+    _add_run_flags(run)
     rep = sub.add_parser("reproduce", help="every experiment of the report -> DIR/index.html")
     rep.add_argument("--out", type=Path, default=Path("results"))
     rep.add_argument("--seed", type=int, default=0)

@@ -62,7 +62,6 @@ class ComputedTorque:
         self.residual = residual
         self.last_std = np.zeros(model.nv)
         self.last_mean = np.zeros(model.nv)
-        self.last_v = np.zeros(model.nv)
         self._pin_model, self._pin_data = model.model, model.data
 
     def __call__(
@@ -80,7 +79,6 @@ class ComputedTorque:
         """
         v = ddq_des + self.kp * (q_des - q) + self.kd * (dq_des - dq)
         u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
-        self.last_v = v
         if self.residual is not None:
             self.last_mean, self.last_std = self.residual.predict_step(q, dq, v)
             u = u + self.last_mean

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .robot import RobotModel
-from .trajectory import Trajectory, random_trajectory
+from .trajectory import Trajectory, random_trajectories
 
 __all__ = [
     "DEFAULT_RELATIVE_NOISE",
@@ -148,7 +148,5 @@ def random_training_trajectories(
     through 4π in 5 s) rather than arbitrarily fast motions.
     """
     speed = (np.asarray(upper, float) - np.asarray(lower, float)) / crossing_time
-    return [
-        random_trajectory(rng, lower, upper, n_segments, (0.5, 0.5), 1.0, speed=speed)
-        for _ in range(count)
-    ]
+    return random_trajectories(rng, lower, upper, count, n_segments=n_segments,
+                               segment_duration=(0.5, 0.5), velocity_scale=1.0, speed=speed)

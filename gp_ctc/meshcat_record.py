@@ -16,7 +16,7 @@ from meshcat.path import Path as MeshcatPath
 
 from .files import write_text_atomic
 
-__all__ = ["MeshFile", "SceneRecorder", "tube_geometry", "viewer_script"]
+__all__ = ["MeshFile", "SceneRecorder", "meshcat_path", "tube_geometry", "viewer_script"]
 
 _VIEWER_JS = Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
 
@@ -108,7 +108,8 @@ class MeshFile(geometry.MeshGeometry):
         }
 
 
-def _path(path: str) -> MeshcatPath:
+def meshcat_path(path: str) -> MeshcatPath:
+    """meshcat's Path for a slash-separated scene path such as ``/arm/link1``."""
     return MeshcatPath(tuple(p for p in path.split("/") if p))
 
 
@@ -128,24 +129,19 @@ class SceneRecorder:
 
     def set_object(self, path: str, obj, material=None) -> None:
         """Add ``SetObject`` at ``path`` (a geometry with a material, or a meshcat Object)."""
-        self._add(commands.SetObject(obj, material, _path(path)))
+        self._add(commands.SetObject(obj, material, meshcat_path(path)))
 
     def set_transform(self, path: str, matrix: np.ndarray) -> None:
         """Add ``SetTransform``: homogeneous transform of shape (4, 4) [m]."""
-        self._add(commands.SetTransform(np.asarray(matrix, dtype=np.float64), _path(path)))
+        self._add(commands.SetTransform(np.asarray(matrix, dtype=np.float64), meshcat_path(path)))
 
     def set_property(self, path: str, key: str, value) -> None:
         """Add ``SetProperty`` (e.g. ``"position"`` with a list of 3 floats, ``"visible"``)."""
-        self._add(commands.SetProperty(key, value, _path(path)))
+        self._add(commands.SetProperty(key, value, meshcat_path(path)))
 
     def set_animation(self, animation: Animation, play: bool = True, repetitions: int = 1) -> None:
         """Add ``SetAnimation`` with a meshcat Animation (its clips keyed by meshcat paths)."""
         self._add(commands.SetAnimation(animation, play=play, repetitions=repetitions))
-
-    @property
-    def nbytes(self) -> int:
-        """Total size of the packed commands [bytes]."""
-        return sum(len(p) for p in self.packed)
 
     def html(self, title: str = "", caption_html: str = "") -> str:
         """The page: viewer script, then every command applied in order, then ``replayReady``.

@@ -12,9 +12,8 @@ import numpy as np
 import pinocchio as pin
 from meshcat import geometry as mg
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
-from meshcat.path import Path as MeshcatPath
 
-from .meshcat_record import MeshFile, SceneRecorder, tube_geometry
+from .meshcat_record import MeshFile, SceneRecorder, meshcat_path, tube_geometry
 from .robot import RobotModel
 
 __all__ = ["EXECUTED_COLOR", "DESIRED_COLOR", "export_replay", "export_rollout_replay"]
@@ -173,11 +172,7 @@ def _add_arm(rec, anim, root, shapes, poses, keys, fps, tint=None) -> None:
         rec.set_object(f"{node}/shape", shape.geometry, _material(color, opacity))
         rec.set_transform(f"{node}/shape", shape.local)
         rec.set_transform(node, poses[0, g])
-        anim.clips[_mc_path(node)] = _track_clip(poses[:, g], keys, fps)
-
-
-def _mc_path(path: str) -> MeshcatPath:
-    return MeshcatPath(tuple(p for p in path.split("/") if p))
+        anim.clips[meshcat_path(node)] = _track_clip(poses[:, g], keys, fps)
 
 
 def _camera_distance(points: np.ndarray, centre: np.ndarray, view: np.ndarray) -> float:
@@ -323,7 +318,7 @@ def _add_marker(rec, anim, node: str, points, keys, fps: float, radius: float, c
     rec.set_transform(node, _translation(points[0]))
     values = [[float(x) for x in p] for p in points]
     track = AnimationTrack("position", "vector3", [float(k) for k in keys], values)
-    anim.clips[_mc_path(node)] = AnimationClip(tracks={"position": track}, fps=fps)
+    anim.clips[meshcat_path(node)] = AnimationClip(tracks={"position": track}, fps=fps)
 
 
 def _add_desired(rec, anim, shapes, desired: _Motion, keys, fps, radius, ghost) -> bool:

@@ -53,8 +53,6 @@ def reproduce(
 ) -> Path:
     """Run every experiment into ``out_dir/<scenario>[-m<M>]/``; write summary.json, index.html.
 
-    Scenarios that are not registered (yet) are skipped with a note in the summary.
-
     Returns:
         Path of index.html.
     """
@@ -64,11 +62,9 @@ def reproduce(
     base = base or RunConfig()
     rows, sections = [], []
     start = time.perf_counter()
-    runnable = [(n, m) for n, m in EXPERIMENTS if n in SCENARIOS]
-    skipped = [n for n, _ in EXPERIMENTS if n not in SCENARIOS]
-    for i, (name, m) in enumerate(runnable, start=1):
+    for i, (name, m) in enumerate(EXPERIMENTS, start=1):
         folder = name if m is None else f"{name}-m{m}"
-        progress("reproduce", f"{i}/{len(runnable)} {folder}")
+        progress("reproduce", f"{i}/{len(EXPERIMENTS)} {folder}")
         config = dataclasses.replace(base, active_points=m or base.active_points)
         metrics = run_scenario(name, config, out / folder, progress)
         rows.append(summary_row(folder, metrics))
@@ -86,7 +82,6 @@ def reproduce(
         "seed": base.seed,
         "wall_seconds": time.perf_counter() - start,
         "rows": rows,
-        "skipped": sorted(set(skipped)),
     }
     write_json(out / "summary.json", summary)
     title = f"gp_ctc: GP-corrected computed torque · {summary['robot']}"

@@ -80,7 +80,7 @@ class GPResidual:
         for j, gp in enumerate(self.gps):
             gp.fit(X, data.y[:, j] - self.offset[j])
         self.fit_seconds = time.perf_counter() - start
-        self._has_data, self._stacked = True, None
+        self._has_data, self._stacked, self._online = True, None, False
         return self
 
     def update(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, y: np.ndarray) -> int:

@@ -89,14 +89,12 @@ class ScenarioResult:
         sim_seconds: Wall time of the closed-loop simulation alone [s].
         baseline: The same trajectory under the nominal model alone (GP scenarios).
         gp: The ``gp`` block of metrics.json, or None.
-        extra: More metrics to merge into metrics.json.
     """
 
     rollout: Rollout
     sim_seconds: float
     baseline: Rollout | None = None
     gp: dict | None = None
-    extra: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -188,7 +186,6 @@ def _metrics(name: str, config: RunConfig, arms: ArmPair, result: ScenarioResult
         metrics["baseline"] = {"rms_error": base}
         rms = metrics["tracking"]["rms_error"]
         metrics["improvement"] = [b / max(r, 1e-300) for b, r in zip(base, rms, strict=True)]
-    metrics.update(result.extra)
     return metrics
 
 

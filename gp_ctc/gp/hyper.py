@@ -163,8 +163,12 @@ def optimize_params(
     lo, hi = np.array(bounds).T
     theta0 = np.clip(pack(params0), lo, hi)
 
+    start: list[float] = []  # the objective at theta0, L-BFGS-B's first evaluation
+
     def negf(theta: np.ndarray) -> tuple[float, np.ndarray]:
         val, grad = objective_and_grad(theta, X, y, Xa, kind)
+        if not start and np.array_equal(theta, theta0):
+            start.append(-val)
         return -val, -grad
 
     res = minimize(
@@ -172,7 +176,7 @@ def optimize_params(
         options={"maxiter": maxiter, "ftol": ftol, "gtol": 1e-6},
     )
     theta = res.x
-    f0 = negf(theta0)[0]
+    f0 = start[0] if start else negf(theta0)[0]
     if not np.isfinite(res.fun) or res.fun > f0:
         theta, fun = theta0, f0
     else:

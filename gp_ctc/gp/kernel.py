@@ -1,33 +1,10 @@
-"""ARD squared-exponential (RBF) kernel, its diagonal and its gradients w.r.t. log-parameters."""
+"""ARD squared-exponential (RBF) kernel and its gradients w.r.t. log-parameters."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rbf", "rbf_diag", "rbf_grad_contract", "rbf_grad_log", "rbf_point", "scaled_sqdist"]
-
-
-def scaled_sqdist(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray) -> np.ndarray:
-    """Squared distances after dividing every input dimension by its lengthscale.
-
-    Uses the expansion ``|a|^2 + |b|^2 - 2 a.b`` on inputs centred at the mean of ``X1``
-    (translation does not change distances, centring limits cancellation).
-
-    Args:
-        X1: Inputs, shape (n1, d).
-        X2: Inputs, shape (n2, d).
-        lengthscales: Positive lengthscales, shape (d,).
-
-    Returns:
-        Non-negative squared scaled distances, shape (n1, n2).
-    """
-    centre = X1.mean(axis=0) if len(X1) else 0.0
-    A = (X1 - centre) / lengthscales
-    B = (X2 - centre) / lengthscales
-    d2 = np.einsum("ij,ij->i", A, A)[:, None] + np.einsum("ij,ij->i", B, B)[None, :]
-    d2 -= 2.0 * (A @ B.T)
-    np.maximum(d2, 0.0, out=d2)
-    return d2
+__all__ = ["rbf", "rbf_grad_contract", "rbf_grad_log", "rbf_point"]
 
 
 def rbf(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: float) -> np.ndarray:
@@ -62,11 +39,6 @@ def rbf(X1: np.ndarray, X2: np.ndarray, lengthscales: np.ndarray, signal_var: fl
     np.minimum(K, log_s, out=K)
     np.exp(K, out=K)
     return K
-
-
-def rbf_diag(X: np.ndarray, signal_var: float) -> np.ndarray:
-    """Diagonal of the ARD-RBF kernel on ``X`` (shape (n, d)): ``signal_var`` repeated, shape (n,)."""
-    return np.full(len(X), float(signal_var))
 
 
 def rbf_grad_log(

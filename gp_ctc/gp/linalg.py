@@ -29,10 +29,7 @@ def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
         # X^T L^T = B^T with B^T Fortran-ordered: no transposing copies of the big operand
         return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1).T
-    X, info = lapack.dtrtrs(L, B, lower=1)
-    if info != 0:
-        raise CholeskyError(f"triangular solve failed (info={info})")
-    return X
+    return _trtrs(L, B, trans=0)
 
 
 def solve_lower_t(L: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -41,7 +38,17 @@ def solve_lower_t(L: np.ndarray, B: np.ndarray) -> np.ndarray:
         return np.zeros_like(B, dtype=float)
     if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
         return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=0).T
-    X, info = lapack.dtrtrs(L, B, lower=1, trans=1)
+    return _trtrs(L, B, trans=1)
+
+
+def _trtrs(L: np.ndarray, B: np.ndarray, trans: int) -> np.ndarray:
+    """LAPACK dtrtrs with lower-triangular ``L``, ``op(L) X = B``. A C-ordered ``L`` (the
+    online factors) is passed as its Fortran-ordered transpose, an upper factor, so LAPACK
+    does not copy it on every call."""
+    if L.flags.c_contiguous and not L.flags.f_contiguous:
+        X, info = lapack.dtrtrs(L.T, B, lower=0, trans=1 - trans)
+    else:
+        X, info = lapack.dtrtrs(L, B, lower=1, trans=trans)
     if info != 0:
         raise CholeskyError(f"triangular solve failed (info={info})")
     return X
@@ -91,14 +98,13 @@ def safe_cholesky(
     for _ in range(max_tries):
         L = _potrf(A + jitter * eye)
         if L is not None:
-            if jitter <= WARN_JITTER * scale:
-                return L, jitter
-            warnings.warn(
-                f"Cholesky factorisation of {what} failed; added jitter {jitter:.3g} to its "
-                "diagonal (near-duplicate inputs or very long lengthscales?)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
+            if jitter > WARN_JITTER * scale:
+                warnings.warn(
+                    f"Cholesky factorisation of {what} failed; added jitter {jitter:.3g} to its "
+                    "diagonal (near-duplicate inputs or very long lengthscales?)",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
             return L, jitter
         jitter *= 10.0
     raise CholeskyError(f"{what} is not positive definite even with jitter {jitter / 10:.3g}")

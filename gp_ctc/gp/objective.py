@@ -8,7 +8,7 @@ from .kernel import rbf, rbf_grad_contract
 from .linalg import solve_lower, solve_lower_t
 from .posterior import Factors, posterior_factors
 
-__all__ = ["OBJECTIVES", "objective_and_grad", "objective_value"]
+__all__ = ["OBJECTIVES", "objective_and_grad", "objective_from_factors", "objective_value"]
 
 OBJECTIVES = ("vfe", "dtc")
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -40,6 +40,11 @@ def objective_value(
 def _trace_q(f: Factors, sn2: float) -> float:
     """``trace(V^T V) = trace(L_M L_M^T) - m s2``."""
     return float(np.einsum("ij,ij->", f.LM, f.LM)) - len(f.LM) * sn2
+
+
+def objective_from_factors(f: Factors, y: np.ndarray, params: dict, kind: str = "vfe") -> float:
+    """:func:`objective_value` from factors already computed for the same data and set."""
+    return _value(f, y, params["signal_var"], params["noise_var"], kind)
 
 
 def _value(f: Factors, y: np.ndarray, sf2: float, sn2: float, kind: str) -> float:

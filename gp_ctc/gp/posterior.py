@@ -9,7 +9,7 @@ import numpy as np
 from .kernel import rbf
 from .linalg import safe_cholesky, solve_lower, solve_lower_t
 
-__all__ = ["Posterior", "build_posterior", "posterior_factors", "predict_posterior"]
+__all__ = ["Posterior", "build_posterior", "posterior_factors", "posterior_from_factors", "predict_posterior"]
 
 
 class Posterior(NamedTuple):
@@ -76,7 +76,11 @@ def build_posterior(
     X: np.ndarray, y: np.ndarray, Xa: np.ndarray, params: dict, jitter: float | None = None
 ) -> Posterior:
     """PP posterior from data and an active set (see :func:`posterior_factors` for arguments)."""
-    f = posterior_factors(X, y, Xa, params, jitter)
+    return posterior_from_factors(posterior_factors(X, y, Xa, params, jitter), Xa, params)
+
+
+def posterior_from_factors(f: Factors, Xa: np.ndarray, params: dict) -> Posterior:
+    """PP posterior from already computed factors of the active inputs ``Xa`` (m, d)."""
     LA = f.L @ f.LM
     alpha = solve_lower_t(f.L, solve_lower_t(f.LM, f.beta))
     return Posterior(
@@ -108,14 +112,13 @@ def predict_posterior(
     ns = len(Xs)
     mean = np.empty(ns)
     var = np.empty(ns) if return_var else None
-    m = len(post.alpha)
+    if len(post.alpha) == 0:  # no active points: the prior
+        mean[:] = 0.0
+        if var is not None:
+            var[:] = post.signal_var
+        return mean, var
     for start in range(0, ns, chunk):
         sl = slice(start, min(ns, start + chunk))
-        if m == 0:
-            mean[sl] = 0.0
-            if var is not None:
-                var[sl] = post.signal_var
-            continue
         Ks = rbf(post.Xa, Xs[sl], post.lengthscales, post.signal_var)
         mean[sl] = post.alpha @ Ks
         if var is not None:

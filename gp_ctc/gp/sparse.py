@@ -11,9 +11,9 @@ from scipy.linalg import lapack
 from . import hyper
 from ._checks import check_active, check_point, check_X, check_Xy
 from ._threads import blas_limit
-from .objective import OBJECTIVES, objective_value
+from .objective import OBJECTIVES, objective_from_factors, objective_value
 from .online import OnlineState, empty_state, online_step, refactor, state_from_data, state_posterior
-from .posterior import Posterior, build_posterior, predict_posterior
+from .posterior import Posterior, posterior_factors, posterior_from_factors, predict_posterior
 from .selection import SELECTIONS, greedy_max_error, random_active
 
 __all__ = ["SparseGP"]
@@ -215,8 +215,9 @@ class SparseGP:
             idx, params = self._select_and_optimize(X, y, m, params, rng)
         self.params_ = params
         self._active, self._active_y = idx, y[idx].copy()
-        self._post = build_posterior(X, y, X[idx], params)
-        self._lml = objective_value(X, y, X[idx], params, self.objective)
+        factors = posterior_factors(X, y, X[idx], params)  # once for the posterior and objective
+        self._post = posterior_from_factors(factors, X[idx], params)
+        self._lml = objective_from_factors(factors, y, params, self.objective)
         self._tail = (X[-self.window:].copy(), y[-self.window:].copy())
         self._n_seen = n
         return self
@@ -240,13 +241,9 @@ class SparseGP:
         Xp, yp = X[sub], y[sub]
         Xa = X[given] if given is not None else Xp[random_active(len(Xp), min(m, len(Xp)), rng)]
         bounds = self._bounds(X, y)
-        best_value, best = -np.inf, None
-        for start in hyper.init_candidates(X, y):
-            params, value = hyper.optimize_params(Xp, yp, Xa, start, self.objective, PILOT_ITERS,
-                                                  bounds)
-            if best is None or value > best_value:
-                best_value, best = value, params
-        return best
+        pilots = [hyper.optimize_params(Xp, yp, Xa, start, self.objective, PILOT_ITERS, bounds)
+                  for start in hyper.init_candidates(X, y)]
+        return max(pilots, key=lambda pilot: pilot[1])[0]
 
     def _opt_subset(self, X, y, rng) -> tuple[np.ndarray, np.ndarray]:
         """At most ``max_opt_points`` random rows for hyperparameter optimisation."""
@@ -434,7 +431,7 @@ class SparseGP:
         """Window contents oldest first, shapes (k, d), (k,)."""
         st = self._online
         order = (np.arange(st.count) + (st.head - st.count)) % len(st.yw)
-        return st.Xw[order].copy(), st.yw[order].copy()
+        return st.Xw[order], st.yw[order]  # fancy indexing copies
 
     # -------------------------------------------------------------------- state
     @property

@@ -49,7 +49,7 @@ class StackedPredictor:
         """Means and latent stds, each shape (p,), at one input ``x`` of shape (d,) (unchecked)."""
         diff = self.Za - x * self.inv_ls
         e = np.exp(-0.5 * np.einsum("pij,pij->pi", diff, diff))
-        v = np.einsum("pkm,pm->pk", self.P, e)
+        v = np.matmul(self.P, e[:, :, None])[..., 0]  # (p, 2M+1): BLAS, unlike einsum
         m = self.m
         a, b = v[:, 1 : m + 1], v[:, m + 1 :]
         var = self.signal_var - np.einsum("pi,pi->p", a, a) + np.einsum("pi,pi->p", b, b)
