@@ -126,8 +126,8 @@ def save_model(model: SparseGP | MultiOutputSparseGP, path) -> None:
     out = {"format_version": np.asarray(FORMAT_VERSION), "kind": np.asarray(type(model).__name__)}
     if isinstance(model, MultiOutputSparseGP):
         probe = SparseGP(**model.kwargs)
-        out.update({k: v for k, v in _gp_arrays(probe, "kw/").items() if "/cfg/" in f"/{k}"
-                    or k.startswith("kw/init/")})
+        out.update({k: v for k, v in _gp_arrays(probe, "kw/").items()
+                    if k.startswith(("kw/cfg/", "kw/init/", "kw/bounds/"))})
         out["n_outputs"] = np.asarray(len(model.models_))
         for k, g in enumerate(model.models_):
             out.update(_gp_arrays(g, f"out{k}/"))
@@ -167,7 +167,7 @@ def load_model(path) -> SparseGP | MultiOutputSparseGP:
         probe = _gp_from({**arrs, "kw/state/n_seen": 0, "kw/state/n_updates": 0,
                           "kw/state/auto_params": False, "kw/state/d": -1}, "kw/")
         kwargs = {n: getattr(probe, n) for n in _CONFIG}
-        kwargs["params"] = probe.params
+        kwargs["params"], kwargs["param_bounds"] = probe.params, probe.param_bounds
         model = MultiOutputSparseGP(**kwargs)
         model.models_ = [_gp_from(arrs, f"out{k}/") for k in range(int(arrs["n_outputs"]))]
         return model

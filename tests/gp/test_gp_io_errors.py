@@ -129,3 +129,17 @@ def test_other_misuse_raises_clear_errors(fitted):
         SparseGP().fit(X, y, active=[0, 400])
     with pytest.raises(ValueError, match="y contains NaN"):
         gp.update(X[0], np.nan)
+
+
+def test_multi_output_keeps_its_hyperparameter_bounds(tmp_path):
+    """Bounds given to a multi-output model survive save/load, so a refit stays bounded."""
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-1, 1, (60, 2))
+    Y = np.stack([np.sin(X[:, 0]), np.cos(X[:, 1])], axis=1)
+    bounds = {"lengthscales": (0.5, 2.0), "signal_var": (0.1, 1.0), "noise_var": (1e-4, 1e-2)}
+    MultiOutputSparseGP(n_active=8, maxiter=5, param_bounds=bounds).fit(X, Y).save(tmp_path / "m.npz")
+    back = MultiOutputSparseGP.load(tmp_path / "m.npz").fit(X, Y)
+    for key, (lo, hi) in bounds.items():
+        np.testing.assert_allclose(back.kwargs["param_bounds"][key], (lo, hi))
+        for gp in back.models_:
+            assert np.all(lo - 1e-12 <= gp.params_[key]) and np.all(gp.params_[key] <= hi + 1e-12)
