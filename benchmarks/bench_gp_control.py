@@ -7,6 +7,7 @@ benchmarks/RESULTS.md. Peers in the same run: the same loop without the GP (fl-m
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from gp_ctc.scenarios import RunConfig  # noqa: E402
 from gp_ctc.simulation import simulate  # noqa: E402
 
 REPEATS = 5
+PREDICT_CALLS = 2000
 
 
 def _fitted(arms, m: int, seed: int = 0) -> GPResidual:
@@ -32,10 +34,10 @@ def _fitted(arms, m: int, seed: int = 0) -> GPResidual:
     return GPResidual(arms.nominal.nv, "periodic", m, seed=seed).fit(data)
 
 
-def _loop(arms, residual, target: float, label: str) -> list[str]:
+def _loop(arms, residual, target: float, label: str) -> str:
+    """One table row: loop speed without and with the GP, and the GP's one-point predict time."""
     traj = reference_trajectory(arms.nominal)
     config = RunConfig()
-    rows = []
     results = {}
     for name, res in (("without GP", None), ("with GP", residual)):
         walls, step = [], []
@@ -46,21 +48,21 @@ def _loop(arms, residual, target: float, label: str) -> list[str]:
             walls.append(time.perf_counter() - start)
             step.append(np.median(r.step_ns) / 1e3)
         results[name] = (float(np.median(walls)), float(np.median(step)))
-    x = reference_trajectory(arms.nominal).sample(np.linspace(0, 5, 2000))
-    n = 2000
-    start = time.perf_counter()
-    for k in range(n):
-        residual.predict_step(x[0][k], x[1][k], x[2][k])
-    predict_us = (time.perf_counter() - start) / n * 1e6
+    q, dq, ddq = traj.sample(np.linspace(0, traj.duration, PREDICT_CALLS))
+    calls = np.empty(PREDICT_CALLS)
+    for k in range(PREDICT_CALLS):
+        start = time.perf_counter_ns()
+        residual.predict_step(q[k], dq[k], ddq[k])
+        calls[k] = time.perf_counter_ns() - start
+    predict_us = float(np.median(calls)) / 1e3
     wall, step = results["with GP"]
     base_wall, base_step = results["without GP"]
     rtf = traj.duration / wall
-    rows.append(
+    return (
         f"| {label} | {residual.nv} × m = {residual.n_active} | {traj.duration / base_wall:.0f}× | "
         f"**{rtf:.1f}×** (target ≥ {target:.0f}×: {'met' if rtf >= target else 'NOT met'}) | "
         f"{base_step:.1f} | {step:.1f} | {predict_us:.1f} |"
     )
-    return rows
 
 
 def main() -> None:
@@ -68,9 +70,10 @@ def main() -> None:
             "controller step with GP [µs] | GP predict, all joints [µs] |",
             "|---|---|---|---|---|---|---|"]
     two_r = load_arm_pair()
-    rows += _loop(two_r, _fitted(two_r, 50), 20.0, "planar-2r")
-    ur5 = load_arm_pair("ur5", work_dir=Path("/tmp"))
-    rows += _loop(ur5, _fitted(ur5, 100), 5.0, "ur5")
+    rows.append(_loop(two_r, _fitted(two_r, 50), 20.0, "planar-2r"))
+    with tempfile.TemporaryDirectory() as tmp:
+        ur5 = load_arm_pair("ur5", work_dir=tmp)
+    rows.append(_loop(ur5, _fitted(ur5, 100), 5.0, "ur5"))
     text = (
         "## Control loop with the GP correction (`benchmarks/bench_gp_control.py`)\n\n"
         f"{machine_line()}\n\n"
