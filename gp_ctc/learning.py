@@ -265,7 +265,7 @@ def _concatenate(rollouts: list[Rollout]) -> Rollout:
     """Passes one after another on a continuous clock."""
     if len(rollouts) == 1:
         return rollouts[0]
-    fields = ("q", "dq", "ddq", "u", "q_des", "dq_des", "ddq_des", "step_ns", "gp_std", "gp_mean")
+    fields = [f.name for f in dataclasses.fields(Rollout) if f.name not in ("t", "meta")]
     dt = rollouts[0].dt
     t = np.arange(sum(r.t.shape[0] for r in rollouts)) * dt
     parts = {f: None if getattr(rollouts[0], f) is None else
