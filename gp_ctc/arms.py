@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import planar_2r
-from .robot import RobotModel, example_robot_source
+from .robot import ArmSource, RobotModel, example_robot_source
 from .trajectory import QuinticSegment, Trajectory
 from .urdf_tools import check_same_structure, perturb_urdf, random_perturbation
 
@@ -57,49 +58,47 @@ def load_arm_pair(
         URDFError / ValueError: for a bad file, name or a real arm of another structure.
     """
     if urdf is None and robot == PLANAR_2R:
-        nominal_path, pkgs, locked, reference = planar_2r.NOMINAL_URDF, (), (), None
+        source, name = planar_2r.NOMINAL_SOURCE, PLANAR_2R
         real_urdf = real_urdf or planar_2r.REAL_URDF
-        name = PLANAR_2R
     elif urdf is None:
-        src = example_robot_source(robot)
-        nominal_path, pkgs, locked, name = src.urdf, src.package_dirs, src.locked_joints, robot.lower()
-        reference = src.reference_q
+        source, name = example_robot_source(robot), robot.lower()
     else:
-        nominal_path, pkgs, locked, name = Path(urdf), tuple(Path(p) for p in package_dirs), (), ""
-        reference = None
-    nominal = RobotModel.from_urdf(nominal_path, pkgs, locked, name=name, reference_q=reference)
+        source, name = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs)), ""
+    nominal = RobotModel.from_source(source, name=name)
     if real_urdf is not None:
-        check_same_structure(nominal_path, real_urdf)
+        check_same_structure(source.urdf, real_urdf)
         perturbation = {"kind": "file", "real_urdf": str(real_urdf)}
         real_path = Path(real_urdf)
     else:
-        changes = random_perturbation(nominal_path, np.random.default_rng(seed))
+        changes = random_perturbation(source.urdf, np.random.default_rng(seed))
         out = Path(work_dir) if work_dir is not None else Path.cwd()
-        real_path = perturb_urdf(nominal_path, out / "real.urdf", changes)
+        real_path = perturb_urdf(source.urdf, out / "real.urdf", changes)
         perturbation = {
             "kind": "random",
             "seed": seed,
             "range": [0.10, 0.20],
             "links": {k: vars(v) for k, v in changes.items()},
         }
-    real = RobotModel.from_urdf(real_path, pkgs, locked, name=f"{nominal.name} (real)",
-                                reference_q=reference)
+    real = RobotModel.from_source(dataclasses.replace(source, urdf=real_path),
+                                  name=f"{nominal.name} (real)")
     return ArmPair(nominal.name, nominal, real, real_path, json.loads(json.dumps(perturbation)))
 
 
 def training_box(arm: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """Joint box [rad] for random training trajectories and default references, shape (nv,) each.
 
-    The 2R box spans the Table 3 motion with margin (q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2]).
-    Other arms: ± min(a quarter of the joint's range, 1 rad) around the arm's reference
-    configuration (example-robot-data's SRDF pose), shifted inside the limits, or around the
-    middle of the limits when there is none (a user's URDF). The reference pose matters: the
-    Panda's mid-limit pose has q2 = 0, where joints 1 and 3 share an axis and M(q) is nearly
-    singular along their difference, so any torque error there becomes a large tracking error;
-    its "ready" pose (q2 = −π/4, q4 = −3π/4) is where the arm is meant to work.
+    An arm whose source names a box (the 2R: q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2], spanning
+    the Table 3 motion with margin) uses it. Other arms: ± min(a quarter of the joint's range,
+    1 rad) around the arm's reference configuration (example-robot-data's SRDF pose), shifted
+    inside the limits, or around the middle of the limits when there is none (a user's URDF).
+    The reference pose matters: the Panda's mid-limit pose has q2 = 0, where joints 1 and 3
+    share an axis and M(q) is nearly singular along their difference, so any torque error
+    there becomes a large tracking error; its "ready" pose (q2 = −π/4, q4 = −3π/4) is where
+    the arm is meant to work.
     """
-    if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
-        return np.array([-0.5, -2.0]), np.array([4 * np.pi + 0.5, 2.0])
+    if arm.source is not None and arm.source.training_box is not None:
+        lo, hi = arm.source.training_box
+        return np.array(lo, dtype=float), np.array(hi, dtype=float)
     lo, hi = arm.lower_limits, arm.upper_limits
     half = np.minimum(0.25 * (hi - lo), 1.0)
     ref = arm.reference_configuration
@@ -110,13 +109,15 @@ def training_box(arm: RobotModel) -> tuple[np.ndarray, np.ndarray]:
 def reference_trajectory(arm: RobotModel, duration: float = 5.0) -> Trajectory:
     """The arm's reference run: Table 3 on the 2R, a documented default on other arms.
 
-    2R: q0 = (0, −π/2) to qf = (4π, π/2), rest to rest, quintic over ``duration`` (5 s).
-    Other arms: rest to rest from ``lo + 0.2 (hi − lo)`` to ``lo + 0.8 (hi − lo)`` of the
-    training box of each joint, alternating direction from joint to joint so that the arm
-    sweeps through its workspace, quintic over ``duration``.
+    An arm whose source names a reference motion (the 2R: q0 = (0, −π/2) to qf = (4π, π/2))
+    runs it rest to rest, quintic over ``duration`` (5 s). Other arms: rest to rest from
+    ``lo + 0.2 (hi − lo)`` to ``lo + 0.8 (hi − lo)`` of the training box of each joint,
+    alternating direction from joint to joint so that the arm sweeps through its workspace,
+    quintic over ``duration``.
     """
-    if arm.nv == 2 and arm.name.startswith(PLANAR_2R):
-        return Trajectory([QuinticSegment([0.0, -np.pi / 2], [4 * np.pi, np.pi / 2], duration)])
+    if arm.source is not None and arm.source.reference_motion is not None:
+        start, goal = arm.source.reference_motion
+        return Trajectory([QuinticSegment(np.array(start), np.array(goal), duration)])
     lo, hi = training_box(arm)
     a, b = lo + 0.2 * (hi - lo), lo + 0.8 * (hi - lo)
     flip = np.arange(arm.nv) % 2 == 1

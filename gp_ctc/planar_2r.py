@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .robot import ArmSource
 from .urdf_tools import LinkPerturbation, perturb_urdf
 
 __all__ = [
     "NOMINAL",
+    "NOMINAL_SOURCE",
     "NOMINAL_URDF",
     "REAL",
+    "REAL_SOURCE",
     "REAL_URDF",
     "TABLE2_CHANGES",
     "URDF_DIR",
@@ -77,6 +81,16 @@ TABLE2_CHANGES = {
     "link1": LinkPerturbation(length=REAL.a1 / NOMINAL.a1),
     "link2": LinkPerturbation(length=REAL.a2 / NOMINAL.a2, mass=REAL.m2 / NOMINAL.m2),
 }
+
+
+# Table 3's motion, q0 = (0, −π/2) → qf = (4π, π/2), and the training box that spans it with
+# margin: q1 ∈ [−0.5, 4π + 0.5], q2 ∈ [−2, 2] [rad].
+NOMINAL_SOURCE = ArmSource(
+    NOMINAL_URDF,
+    training_box=((-0.5, -2.0), (4 * np.pi + 0.5, 2.0)),
+    reference_motion=((0.0, -np.pi / 2), (4 * np.pi, np.pi / 2)),
+)
+REAL_SOURCE = dataclasses.replace(NOMINAL_SOURCE, urdf=REAL_URDF)
 
 
 def write_real_urdf(dst: str | Path = REAL_URDF) -> Path:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -34,12 +35,33 @@ class ArmSource:
         locked_joints: Joint names fixed at their reference position (e.g. Panda fingers).
         reference_q: The arm's reference configuration of its moving (unlocked) joints [rad],
             e.g. the SRDF pose example-robot-data ships (the Panda's "ready" pose), or None.
+        training_box: (lower, upper) joint box [rad] of the training motions, or None for the
+            default box around ``reference_q`` (see ``arms.training_box``).
+        reference_motion: (start, goal) [rad] of the arm's rest-to-rest reference run, or None
+            for the default run through the training box (see ``arms.reference_trajectory``).
     """
 
     urdf: Path
     package_dirs: tuple[Path, ...] = ()
     locked_joints: tuple[str, ...] = ()
     reference_q: tuple[float, ...] | None = None
+    training_box: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    reference_motion: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def check_sizes(self, nv: int) -> None:
+        """Raise a ValueError naming the file and field whose joint vectors are not of size nv."""
+        fields = {"reference_q": [self.reference_q]}
+        fields["training_box"] = list(self.training_box or ())
+        fields["reference_motion"] = list(self.reference_motion or ())
+        for field, vectors in fields.items():
+            for v in vectors:
+                if v is not None and len(v) != nv:
+                    raise ValueError(f"{self.urdf}: {field} has {len(v)} entries, the arm {nv} "
+                                     "joints")
+        if self.training_box is not None and not np.all(
+                np.less(self.training_box[0], self.training_box[1])):
+            raise ValueError(f"{self.urdf}: training_box needs lower < upper, got "
+                             f"{self.training_box}")
 
 
 def example_robot_source(name: str) -> ArmSource:
@@ -126,6 +148,20 @@ class RobotModel:
         ref = None if reference_q is None else tuple(float(v) for v in reference_q)
         source = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs), tuple(locked_joints),
                            ref)
+        return cls.from_source(source, name, validate)
+
+    @classmethod
+    def from_source(cls, source: ArmSource, name: str = "", validate: bool = True) -> RobotModel:
+        """Load an arm from an :class:`ArmSource` (URDF, mesh folders, locked joints, defaults).
+
+        Args:
+            source: Where the arm comes from; its joint vectors must match the arm's nv.
+            name: Name of the arm; defaults to the URDF's robot name.
+            validate: Check the file first (inertials, meshes) for clear errors.
+        """
+        source = dataclasses.replace(source, urdf=Path(source.urdf),
+                                     package_dirs=tuple(Path(p) for p in source.package_dirs),
+                                     locked_joints=tuple(source.locked_joints))
         if validate:
             validate_urdf(source.urdf, source.package_dirs)
         dirs = [str(p) for p in source.package_dirs]
@@ -136,19 +172,15 @@ class RobotModel:
             )
         except Exception as exc:  # Pinocchio raises ValueError / RuntimeError / std::exception
             raise URDFError(f"{source.urdf}: Pinocchio cannot load it: {exc}") from exc
-        if locked_joints:
-            model, visual = cls._lock(model, visual, locked_joints, source.urdf)
-        if ref is not None and len(ref) != model.nv:
-            raise ValueError(f"{source.urdf}: reference_q has {len(ref)} entries, the arm "
-                             f"{model.nv} joints")
+        if source.locked_joints:
+            model, visual = cls._lock(model, visual, source.locked_joints, source.urdf)
+        source.check_sizes(model.nv)
         return cls(model, visual, name=name or model.name, source=source)
 
     @classmethod
     def from_example_robot_data(cls, name: str) -> RobotModel:
         """Load an example-robot-data arm by name (``ur5``, ``panda`` with fingers locked)."""
-        src = example_robot_source(name)
-        return cls.from_urdf(src.urdf, src.package_dirs, src.locked_joints, name=name.lower(),
-                             reference_q=src.reference_q)
+        return cls.from_source(example_robot_source(name), name=name.lower())
 
     @staticmethod
     def _lock(model, visual, joints: Sequence[str], urdf: Path):

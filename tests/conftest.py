@@ -5,18 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gp_ctc.planar_2r import NOMINAL_URDF, REAL_URDF
+from gp_ctc.planar_2r import NOMINAL_SOURCE, REAL_SOURCE
 from gp_ctc.robot import RobotModel
 
 
 @pytest.fixture(scope="session")
 def nominal_2r() -> RobotModel:
-    return RobotModel.from_urdf(NOMINAL_URDF)
+    return RobotModel.from_source(NOMINAL_SOURCE)
 
 
 @pytest.fixture(scope="session")
 def real_2r() -> RobotModel:
-    return RobotModel.from_urdf(REAL_URDF)
+    return RobotModel.from_source(REAL_SOURCE)
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from gp_ctc.arms import load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from gp_ctc.cli import main
-from gp_ctc.planar_2r import NOMINAL_URDF
+from gp_ctc.planar_2r import NOMINAL_SOURCE, NOMINAL_URDF
 from gp_ctc.robot import RobotModel
 from gp_ctc.scenarios import RunConfig, run_scenario
 
@@ -103,6 +104,36 @@ def test_reference_configuration_of_wrong_size_is_rejected():
     """A reference pose must have one entry per joint; the error names the file."""
     with pytest.raises(ValueError, match="planar_2r_nominal.urdf: reference_q has 3 entries"):
         RobotModel.from_urdf(NOMINAL_URDF, reference_q=[0.0, 0.0, 0.0])
+
+
+def test_box_and_reference_motion_come_from_the_source_not_the_name(tmp_path):
+    """The 2R's Table 3 box and motion are data on its ArmSource; a plain URDF load has none."""
+    table3 = RobotModel.from_source(NOMINAL_SOURCE, name="my arm")
+    lo, hi = training_box(table3)
+    np.testing.assert_allclose(lo, [-0.5, -2.0])
+    np.testing.assert_allclose(hi, [4 * np.pi + 0.5, 2.0])
+    q, _, _ = reference_trajectory(table3).sample(np.array([0.0, 5.0]))
+    np.testing.assert_allclose(q, [[0.0, -np.pi / 2], [4 * np.pi, np.pi / 2]])
+    plain = RobotModel.from_urdf(NOMINAL_URDF, name="planar-2r")  # the name alone decides nothing
+    assert plain.source.training_box is None
+    np.testing.assert_allclose(0.5 * sum(training_box(plain)),
+                               0.5 * (plain.lower_limits + plain.upper_limits))
+
+
+@pytest.mark.parametrize("field, value", [
+    ("training_box", ((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))),
+    ("reference_motion", ((0.0,), (1.0,))),
+])
+def test_source_vectors_of_wrong_size_are_rejected(field, value):
+    bad = dataclasses.replace(NOMINAL_SOURCE, **{field: value})
+    with pytest.raises(ValueError, match=f"planar_2r_nominal.urdf: {field} has"):
+        RobotModel.from_source(bad)
+
+
+def test_source_box_must_be_ordered():
+    bad = dataclasses.replace(NOMINAL_SOURCE, training_box=((1.0, 0.0), (0.0, 1.0)))
+    with pytest.raises(ValueError, match="training_box needs lower < upper"):
+        RobotModel.from_source(bad)
 
 
 def test_learning_defaults_depend_on_the_arm(tmp_path):
