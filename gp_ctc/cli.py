@@ -117,17 +117,20 @@ def _cmd_reproduce(args) -> int:
 
 def _cmd_replay(args) -> int:
     from .replay import export_rollout_replay
-    from .robot import RobotModel
+    from .robot import ArmSource, RobotModel
     from .simulation import Rollout
 
     if not args.rollout.is_file():
         raise _UsageError(f"{args.rollout}: no such rollout file")
     rollout = Rollout.load(args.rollout)
     meta = rollout.meta
-    if "real_urdf" not in meta:
-        raise _UsageError(f"{args.rollout}: rollout meta lacks 'real_urdf' (not written by run)")
-    robot = RobotModel.from_urdf(meta["real_urdf"], meta.get("package_dirs", []),
-                                 meta.get("locked_joints", []), name=meta.get("robot", ""))
+    if "arm_source" not in meta:
+        raise _UsageError(f"{args.rollout}: rollout meta lacks 'arm_source' (not written by run)")
+    try:
+        source = ArmSource.from_dict(meta["arm_source"], where=f"{args.rollout}: meta")
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from exc
+    robot = RobotModel.from_source(source, name=meta.get("robot", ""))
     out = args.out or args.rollout.with_name("replay.html")
     export_rollout_replay(robot, rollout, out, title=f"{meta.get('scenario', '')} · {robot.name}")
     print(out)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -47,6 +48,33 @@ class ArmSource:
     reference_q: tuple[float, ...] | None = None
     training_box: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     reference_motion: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable form (paths as strings, vectors as lists); :meth:`from_dict` inverts."""
+        return json.loads(json.dumps({f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
+                                     default=str))
+
+    @classmethod
+    def from_dict(cls, d: dict, where: str = "arm source") -> ArmSource:
+        """The source :meth:`to_dict` wrote; ``where`` names the file in errors."""
+        if not isinstance(d, dict) or "urdf" not in d:
+            raise ValueError(f"{where}: an arm source needs a 'urdf' entry, got {d!r}")
+        unknown = sorted(set(d) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"{where}: unknown arm source fields {unknown}")
+
+        def vectors(v):
+            return None if v is None else tuple(tuple(float(x) for x in row) for row in v)
+
+        ref = d.get("reference_q")
+        return cls(
+            urdf=Path(d["urdf"]),
+            package_dirs=tuple(Path(p) for p in d.get("package_dirs", ())),
+            locked_joints=tuple(d.get("locked_joints", ())),
+            reference_q=None if ref is None else tuple(float(x) for x in ref),
+            training_box=vectors(d.get("training_box")),
+            reference_motion=vectors(d.get("reference_motion")),
+        )
 
     def check_sizes(self, nv: int) -> None:
         """Raise a ValueError naming the file and field whose joint vectors are not of size nv."""

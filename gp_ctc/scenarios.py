@@ -209,13 +209,11 @@ def run_scenario(
                          tuple(config.package_dirs), config.seed, out)
     result = SCENARIOS[name].run(arms, config, progress)
     rollout = result.rollout
-    source = arms.real.source  # what `gp-ctc replay` needs to reload the arm
-    rollout.meta.update({
+    rollout.meta.update({  # `gp-ctc replay` reloads the arm from "arm_source"
         "scenario": name,
         "robot": arms.name,
         "real_urdf": str(arms.real_urdf),
-        "package_dirs": [str(p) for p in source.package_dirs] if source else [],
-        "locked_joints": list(source.locked_joints) if source else [],
+        "arm_source": arms.real.source.to_dict(),
     })
     rollout.save(out / "rollout.npz")
     plot_tracking(rollout, out / "tracking.png", f"{name} · {arms.name}", result.baseline,

@@ -11,7 +11,7 @@ import pytest
 from gp_ctc.arms import load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from gp_ctc.cli import main
 from gp_ctc.planar_2r import NOMINAL_SOURCE, NOMINAL_URDF
-from gp_ctc.robot import RobotModel
+from gp_ctc.robot import ArmSource, RobotModel
 from gp_ctc.scenarios import RunConfig, run_scenario
 
 
@@ -172,3 +172,15 @@ def test_any_arm_script_walks_through_the_library(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "with GP: RMS error" in proc.stdout
     assert (tmp_path / "real.urdf").is_file() and (tmp_path / "replay.html").stat().st_size > 1e6
+
+
+def test_arm_source_round_trips_through_json(tmp_path):
+    """Rollouts store the arm's source as JSON; reading it back gives the same source."""
+    arms = load_arm_pair("panda", work_dir=tmp_path)
+    for source in (arms.real.source, NOMINAL_SOURCE):
+        text = json.dumps(source.to_dict())
+        assert ArmSource.from_dict(json.loads(text)) == source
+    with pytest.raises(ValueError, match="meta: an arm source needs a 'urdf' entry"):
+        ArmSource.from_dict({"package_dirs": []}, where="meta")
+    with pytest.raises(ValueError, match=r"unknown arm source fields \['colour'\]"):
+        ArmSource.from_dict({"urdf": "a.urdf", "colour": 1})

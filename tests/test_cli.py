@@ -71,3 +71,19 @@ def test_script_runs_the_same_scenario_with_the_same_flags(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads((out / "metrics.json").read_text())["scenario"] == "fl-ideal"
+
+
+def test_replay_rebuilds_the_arm_from_the_rollout(tmp_path, capsys):
+    """`gp-ctc replay` reloads the run's real arm from the rollout's meta; without it, exit 2."""
+    from gp_ctc.simulation import Rollout
+
+    out = tmp_path / "run"
+    assert main(["run", "fl-mismatch", "--out", str(out), "--duration", "0.2", "--no-replay"]) == 0
+    html = tmp_path / "again.html"
+    assert main(["replay", str(out / "rollout.npz"), "--out", str(html)]) == 0
+    assert html.stat().st_size > 100_000
+    rollout = Rollout.load(out / "rollout.npz")
+    rollout.meta.pop("arm_source")
+    rollout.save(tmp_path / "bare.npz")
+    assert main(["replay", str(tmp_path / "bare.npz")]) == 2
+    assert "bare.npz: rollout meta lacks 'arm_source'" in capsys.readouterr().err
