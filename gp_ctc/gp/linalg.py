@@ -110,13 +110,16 @@ def safe_cholesky(
     raise CholeskyError(f"{what} is not positive definite even with jitter {jitter / 10:.3g}")
 
 
-def chol_append(L: np.ndarray, a: np.ndarray, a_new: float) -> np.ndarray:
+def chol_append(
+    L: np.ndarray, a: np.ndarray, a_new: float, l_row: np.ndarray | None = None
+) -> np.ndarray:
     """Cholesky factor of ``[[A, a], [a^T, a_new]]`` from the factor ``L`` of ``A``.
 
     Args:
         L: Lower factor of A, shape (m, m).
         a: New off-diagonal column, shape (m,).
         a_new: New diagonal element.
+        l_row: ``L^-1 a`` if the caller has it already (saves the triangular solve).
 
     Returns:
         Lower factor, shape (m + 1, m + 1).
@@ -125,7 +128,8 @@ def chol_append(L: np.ndarray, a: np.ndarray, a_new: float) -> np.ndarray:
         CholeskyError: If the Schur complement ``a_new - |L^-1 a|^2`` is not positive.
     """
     m = L.shape[0]
-    l_row = solve_lower(L, a)
+    if l_row is None:
+        l_row = solve_lower(L, a)
     d2 = a_new - float(l_row @ l_row)
     if not d2 > 0.0:
         raise CholeskyError(f"appended row makes the matrix indefinite (Schur complement {d2:.3g})")

@@ -178,7 +178,7 @@ def _insert(
     kW[~st.valid] = 0.0
     try:
         LA = chol_append(st.LA, st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
-        L = chol_append(st.L, kI, kjj)
+        L = chol_append(st.L, kI, kjj, l_row)
     except CholeskyError:
         # the Schur complement of A lost all its digits to cancellation (very long lengthscales
         # or a huge signal variance): add the point and rebuild from the stable V / L_M factors

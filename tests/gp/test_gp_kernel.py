@@ -71,6 +71,8 @@ def test_append_and_delete_match_refactorisation():
     A = _spd(9, 2)
     L = np.linalg.cholesky(A)
     np.testing.assert_allclose(chol_append(L[:8, :8], A[8, :8], A[8, 8]), L, rtol=1e-10)
+    l_row = np.linalg.solve(L[:8, :8], A[8, :8])
+    np.testing.assert_allclose(chol_append(L[:8, :8], A[8, :8], A[8, 8], l_row), L, rtol=1e-10)
     for i in (0, 4, 8):
         Ad = np.delete(np.delete(A, i, 0), i, 1)
         np.testing.assert_allclose(chol_delete(L, i), np.linalg.cholesky(Ad), rtol=1e-9,
