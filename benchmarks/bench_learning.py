@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
 
-from gp_ctc.report import EXPERIMENTS  # noqa: E402
+from gp_ctc.report import EXPERIMENTS, summary_row  # noqa: E402
 from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
 
 TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is compared with)
@@ -30,14 +30,15 @@ TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is co
 
 
 def run(seeds: int) -> dict:
-    """metrics[(scenario, m)] = list of metrics dicts, one per seed."""
+    """rows[(scenario, m)] = list of summary rows (``report.summary_row``), one per seed."""
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(seeds):
             for name, m in EXPERIMENTS:
                 config = RunConfig(seed=seed, active_points=m or 50, replay=False)
                 out = Path(tmp) / f"{name}-{m}-{seed}"
-                results.setdefault((name, m), []).append(run_scenario(name, config, out))
+                row = summary_row(out.name, run_scenario(name, config, out))
+                results.setdefault((name, m), []).append(row)
                 print(f"seed {seed} {name} m={m} done", file=sys.stderr, flush=True)
     return results
 
@@ -47,18 +48,19 @@ def table(results: dict) -> str:
             "test nMSE | mean GP std [N m] | fit [s] | real-time factor |",
             "|---|---|---|---|---|---|---|---|"]
     for (name, m), runs in results.items():
-        rms = np.mean([r["tracking"]["rms_error"] for r in runs], axis=0)
-        rtf = np.median([r["timing"]["realtime_factor"] for r in runs])
-        if runs[0]["gp"] is None:
+        rms = np.mean([r["rms_error"] for r in runs], axis=0)
+        rtf = np.median([r["realtime_factor"] for r in runs])
+        if runs[0]["m"] is None:
             rows.append(f"| {name} | – | {_fmt(rms)} | – | – | – | – | {rtf:.0f}× |")
             continue
         imp = np.array([r["improvement"] for r in runs])
-        nmse = [r["gp"]["test_nmse"] for r in runs if r["gp"]["test_nmse"] is not None]
-        std = np.mean([r["gp"]["mean_std"] for r in runs], axis=0)
-        fit = np.mean([r["gp"]["fit_seconds"] for r in runs])
+        nmse = [r["test_nmse"] for r in runs if r["test_nmse"] is not None]
+        std = np.mean([r["mean_std"] for r in runs], axis=0)
+        fits = [r["fit_seconds"] for r in runs if r["fit_seconds"] is not None]
         spread = " / ".join(f"{lo:.3g}–{hi:.3g}" for lo, hi in zip(imp.min(0), imp.max(0), strict=True))
         rows.append(f"| {name} | {m} | {_fmt(rms)} | {spread} | "
-                    f"{_fmt(np.mean(nmse, axis=0)) if nmse else '–'} | {_fmt(std)} | {fit:.2f} | "
+                    f"{_fmt(np.mean(nmse, axis=0)) if nmse else '–'} | {_fmt(std)} | "
+                    f"{f'{np.mean(fits):.2f}' if fits else '–'} | "
                     f"{rtf:.0f}× |")
     return "\n".join(rows)
 
@@ -77,7 +79,7 @@ def verdicts(results: dict) -> str:
         lines.append(f"| ME beats random selection, m = {m} | ME / random improvement (geometric "
                      f"mean) {_fmt(ratio)}; ME better on both joints in {wins}/{len(me)} seeds | "
                      f"{'met' if wins == len(me) else ('mixed' if wins else 'NOT met')} |")
-    rtf = min(r["timing"]["realtime_factor"] for r in results[("gp-offline-known", 50)])
+    rtf = min(r["realtime_factor"] for r in results[("gp-offline-known", 50)])
     lines.append(f"| 1 kHz loop with the GP (m = 50) ≥ 20× real time | {rtf:.1f}× (slowest seed) | "
                  f"{'met' if rtf >= 20 else 'NOT met'} |")
     return "\n".join(lines)
