@@ -6,7 +6,7 @@ from . import learning  # noqa: E402,F401  (registers the GP scenarios)
 from .arms import ArmPair, load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from .control import ComputedTorque, default_gains
 from .residual import GPResidual
-from .robot import RobotModel
+from .robot import ArmSource, RobotModel
 from .scenarios import SCENARIOS, RunConfig, run_scenario
 from .simulation import DivergenceError, Rollout, simulate, tracking_metrics
 from .trajectory import QuinticSegment, Trajectory, random_trajectories, random_trajectory
@@ -17,6 +17,7 @@ __version__ = "0.1.0"
 __all__ = [
     "SCENARIOS",
     "ArmPair",
+    "ArmSource",
     "ComputedTorque",
     "DivergenceError",
     "GPResidual",

@@ -41,7 +41,7 @@ class ArmPair:
 
 def load_arm_pair(
     robot: str = PLANAR_2R,
-    urdf: str | os.PathLike | None = None,
+    urdf: str | os.PathLike | ArmSource | None = None,
     real_urdf: str | os.PathLike | None = None,
     package_dirs: tuple[str | os.PathLike, ...] = (),
     seed: int = 0,
@@ -54,6 +54,10 @@ def load_arm_pair(
     moving link change by a seeded random 10–20 % (``urdf_tools.random_perturbation``), and
     the perturbed URDF is written to ``work_dir/real.urdf`` so it can be inspected.
 
+    ``urdf`` may also be an :class:`ArmSource`, to give a user's arm its own training box,
+    reference motion or reference pose (then ``package_dirs`` must be empty: the source has
+    them); the real arm shares them.
+
     Raises:
         URDFError / ValueError: for a bad file, name or a real arm of another structure.
     """
@@ -62,6 +66,10 @@ def load_arm_pair(
         real_urdf = real_urdf or planar_2r.REAL_URDF
     elif urdf is None:
         source, name = example_robot_source(robot), robot.lower()
+    elif isinstance(urdf, ArmSource):
+        if package_dirs:
+            raise ValueError("give package_dirs inside the ArmSource, not beside it")
+        source, name = urdf, ""
     else:
         source, name = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs)), ""
     nominal = RobotModel.from_source(source, name=name)

@@ -203,7 +203,26 @@ class RobotModel:
         if source.locked_joints:
             model, visual = cls._lock(model, visual, source.locked_joints, source.urdf)
         source.check_sizes(model.nv)
-        return cls(model, visual, name=name or model.name, source=source)
+        arm = cls(model, visual, name=name or model.name, source=source)
+        arm._check_within_limits()
+        return arm
+
+    def _check_within_limits(self) -> None:
+        """Raise a ValueError naming the file, field and joint of a source vector off limits."""
+        src, lo, hi = self.source, self.lower_limits, self.upper_limits
+        vectors = {"reference_q": [src.reference_q],
+                   "training_box": list(src.training_box or ()),
+                   "reference_motion": list(src.reference_motion or ())}
+        for field, values in vectors.items():
+            for v in values:
+                if v is None:
+                    continue
+                off = np.flatnonzero((np.asarray(v) < lo - 1e-9) | (np.asarray(v) > hi + 1e-9))
+                if off.size:
+                    j = int(off[0])
+                    raise ValueError(
+                        f"{src.urdf}: {field} puts joint '{self.joint_names[j]}' at {v[j]:.4g} "
+                        f"rad, outside its limits [{lo[j]:.4g}, {hi[j]:.4g}]")
 
     @classmethod
     def from_example_robot_data(cls, name: str) -> RobotModel:

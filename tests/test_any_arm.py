@@ -184,3 +184,25 @@ def test_arm_source_round_trips_through_json(tmp_path):
         ArmSource.from_dict({"package_dirs": []}, where="meta")
     with pytest.raises(ValueError, match=r"unknown arm source fields \['colour'\]"):
         ArmSource.from_dict({"urdf": "a.urdf", "colour": 1})
+
+
+def test_user_source_sets_box_and_reference_motion(tmp_path):
+    """A user's ArmSource gives the nominal and the perturbed real arm its box and motion."""
+    path = _user_urdf(tmp_path, "arm.urdf", lambda t: t)
+    source = ArmSource(path, training_box=((-1.0, -0.5), (1.0, 0.5)),
+                       reference_motion=((-0.5, 0.0), (0.5, 0.25)))
+    arms = load_arm_pair(urdf=source, work_dir=tmp_path)
+    for arm in (arms.nominal, arms.real):
+        np.testing.assert_allclose(np.array(training_box(arm)), [[-1.0, -0.5], [1.0, 0.5]])
+    q, _, _ = reference_trajectory(arms.nominal).sample(np.array([5.0]))
+    np.testing.assert_allclose(q[0], [0.5, 0.25])
+    with pytest.raises(ValueError, match="package_dirs inside the ArmSource"):
+        load_arm_pair(urdf=source, package_dirs=(tmp_path,), work_dir=tmp_path)
+
+
+def test_source_outside_the_joint_limits_is_rejected(tmp_path):
+    """A box beyond a joint's URDF limits is an error naming the file, field and joint."""
+    bad = ArmSource(_user_urdf(tmp_path, "arm.urdf", lambda t: t),
+                    training_box=((-1.0, -20.0), (1.0, 0.5)))
+    with pytest.raises(ValueError, match=r"arm.urdf: training_box puts joint 'joint2' at -20 rad"):
+        RobotModel.from_source(bad)

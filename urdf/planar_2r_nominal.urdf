@@ -30,7 +30,7 @@
     <child link="link1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-13" upper="13" effort="10000" velocity="100"/>
+    <limit lower="-14" upper="14" effort="10000" velocity="100"/>
   </joint>
   <link name="link1">
     <inertial>
@@ -50,7 +50,7 @@
     <child link="link2"/>
     <origin xyz="2 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-13" upper="13" effort="10000" velocity="100"/>
+    <limit lower="-14" upper="14" effort="10000" velocity="100"/>
   </joint>
   <link name="link2">
     <inertial>

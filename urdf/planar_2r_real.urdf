@@ -58,14 +58,14 @@
     <child link="link1"/>
     <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
-    <limit effort="10000.0" velocity="100.0" lower="-13.0" upper="13.0"/>
+    <limit effort="10000.0" velocity="100.0" lower="-14.0" upper="14.0"/>
   </joint>
   <joint name="joint2" type="revolute">
     <parent link="link1"/>
     <child link="link2"/>
     <origin xyz="2.1 0.0 0.0" rpy="0.0 -0.0 0.0"/>
     <axis xyz="0.0 0.0 1.0"/>
-    <limit effort="10000.0" velocity="100.0" lower="-13.0" upper="13.0"/>
+    <limit effort="10000.0" velocity="100.0" lower="-14.0" upper="14.0"/>
   </joint>
   <joint name="ee_joint" type="fixed">
     <parent link="link2"/>
