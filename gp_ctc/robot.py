@@ -49,10 +49,35 @@ class ArmSource:
     training_box: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     reference_motion: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
+    def normalized(self) -> ArmSource:
+        """This source with paths as Path and joint vectors as tuples of floats (any sequence
+        or array is accepted on construction); a ValueError names the file and field."""
+
+        def vec(field, v):
+            if v is None:
+                return None
+            try:
+                return tuple(float(x) for x in np.asarray(v, dtype=np.float64).ravel())
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{self.urdf}: {field} is not a vector of numbers: {v!r}") from exc
+
+        def pair(field, p):
+            return None if p is None else (vec(field, p[0]), vec(field, p[1]))
+
+        if self.training_box is not None and len(self.training_box) != 2:
+            raise ValueError(f"{self.urdf}: training_box must be (lower, upper)")
+        if self.reference_motion is not None and len(self.reference_motion) != 2:
+            raise ValueError(f"{self.urdf}: reference_motion must be (start, goal)")
+        return ArmSource(Path(self.urdf), tuple(Path(p) for p in self.package_dirs),
+                         tuple(self.locked_joints), vec("reference_q", self.reference_q),
+                         pair("training_box", self.training_box),
+                         pair("reference_motion", self.reference_motion))
+
     def to_dict(self) -> dict:
         """JSON-serialisable form (paths as strings, vectors as lists); :meth:`from_dict` inverts."""
-        return json.loads(json.dumps({f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
-                                     default=str))
+        src = self.normalized()
+        fields = {f.name: getattr(src, f.name) for f in dataclasses.fields(src)}
+        return json.loads(json.dumps(fields, default=str))
 
     @classmethod
     def from_dict(cls, d: dict, where: str = "arm source") -> ArmSource:
@@ -62,19 +87,7 @@ class ArmSource:
         unknown = sorted(set(d) - {f.name for f in dataclasses.fields(cls)})
         if unknown:
             raise ValueError(f"{where}: unknown arm source fields {unknown}")
-
-        def vectors(v):
-            return None if v is None else tuple(tuple(float(x) for x in row) for row in v)
-
-        ref = d.get("reference_q")
-        return cls(
-            urdf=Path(d["urdf"]),
-            package_dirs=tuple(Path(p) for p in d.get("package_dirs", ())),
-            locked_joints=tuple(d.get("locked_joints", ())),
-            reference_q=None if ref is None else tuple(float(x) for x in ref),
-            training_box=vectors(d.get("training_box")),
-            reference_motion=vectors(d.get("reference_motion")),
-        )
+        return cls(**d).normalized()
 
     def check_sizes(self, nv: int) -> None:
         """Raise a ValueError naming the file and field whose joint vectors are not of size nv."""
@@ -187,9 +200,7 @@ class RobotModel:
             name: Name of the arm; defaults to the URDF's robot name.
             validate: Check the file first (inertials, meshes) for clear errors.
         """
-        source = dataclasses.replace(source, urdf=Path(source.urdf),
-                                     package_dirs=tuple(Path(p) for p in source.package_dirs),
-                                     locked_joints=tuple(source.locked_joints))
+        source = source.normalized()
         if validate:
             validate_urdf(source.urdf, source.package_dirs)
         dirs = [str(p) for p in source.package_dirs]

@@ -189,15 +189,18 @@ def test_arm_source_round_trips_through_json(tmp_path):
 def test_user_source_sets_box_and_reference_motion(tmp_path):
     """A user's ArmSource gives the nominal and the perturbed real arm its box and motion."""
     path = _user_urdf(tmp_path, "arm.urdf", lambda t: t)
-    source = ArmSource(path, training_box=((-1.0, -0.5), (1.0, 0.5)),
-                       reference_motion=((-0.5, 0.0), (0.5, 0.25)))
+    source = ArmSource(str(path), training_box=(np.array([-1.0, -0.5]), np.array([1.0, 0.5])),
+                       reference_motion=([-0.5, 0.0], [0.5, 0.25]))  # any vectors will do
     arms = load_arm_pair(urdf=source, work_dir=tmp_path)
     for arm in (arms.nominal, arms.real):
         np.testing.assert_allclose(np.array(training_box(arm)), [[-1.0, -0.5], [1.0, 0.5]])
     q, _, _ = reference_trajectory(arms.nominal).sample(np.array([5.0]))
     np.testing.assert_allclose(q[0], [0.5, 0.25])
+    assert ArmSource.from_dict(json.loads(json.dumps(source.to_dict()))) == arms.nominal.source
     with pytest.raises(ValueError, match="package_dirs inside the ArmSource"):
         load_arm_pair(urdf=source, package_dirs=(tmp_path,), work_dir=tmp_path)
+    with pytest.raises(ValueError, match="arm.urdf: training_box is not a vector of numbers"):
+        RobotModel.from_source(dataclasses.replace(source, training_box=(["a", "b"], [1, 2])))
 
 
 def test_source_outside_the_joint_limits_is_rejected(tmp_path):
