@@ -54,11 +54,17 @@ def run(robots: list[str], seeds: int) -> dict:
     return results
 
 
+def _active(n_active: list[int]) -> str:
+    """``M each``, or every joint's count when the selection stopped short of M somewhere (the
+    kernel's numerical rank on the data was below M: the rest of the points were redundant)."""
+    return f"{M} each" if min(n_active) == M else " / ".join(str(n) for n in n_active)
+
+
 def markdown(results: dict) -> str:
     rows = ["| arm | seed | fl-mismatch RMS [rad] | unseen, no GP, RMS [rad] | unseen, GP, RMS [rad] | "
-            "improvement (per joint) | perfect model's improvement | test nMSE | fit [s] | "
-            "GP loop real-time factor |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+            "improvement (per joint) | perfect model's improvement | test nMSE | active points | "
+            "fit [s] | GP loop real-time factor |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     verdict = ["| arm | seeds meeting ≥ 3× on every joint | worst joint (worst seed) |", "|---|---|---|"]
     for robot, runs in results.items():
         met = 0
@@ -71,7 +77,7 @@ def markdown(results: dict) -> str:
                 f"| {robot} | {seed} | {_fmt(fl['tracking']['rms_error'], '.2e')} | "
                 f"{_fmt(gp['baseline']['rms_error'], '.2e')} | {_fmt(gp['tracking']['rms_error'], '.2e')} | "
                 f"{marked} | {_fmt(best, '.0f')} | {_fmt(gp['gp']['test_nmse'], '.2g')} | "
-                f"{gp['gp']['fit_seconds']:.0f} | "
+                f"{_active(gp['gp']['n_active'])} | {gp['gp']['fit_seconds']:.0f} | "
                 f"{gp['timing']['realtime_factor']:.1f}× |")
         worst = min(float(np.min(gp["improvement"])) for _, gp, _ in runs)
         verdict.append(f"| {robot} | {met} of {len(runs)} | {worst:.2f}× |")
