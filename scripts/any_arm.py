@@ -20,6 +20,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--robot", default="ur5", help="example-robot-data arm (ur5, panda, ...)")
     parser.add_argument("--urdf", help="your own nominal URDF instead of --robot")
+    parser.add_argument("--real-urdf", help="the real arm's URDF (default: a seeded perturbation)")
     parser.add_argument("--package-dir", action="append", default=[], help="mesh package parent")
     parser.add_argument("--active-points", type=int, default=100)
     parser.add_argument("--trajectories", type=int, default=48, help="random training motions")
@@ -27,10 +28,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("results/any_arm"))
     args = parser.parse_args()
 
-    # 1. Load the arm and make a "real" one: masses, COMs, inertias perturbed by 10-20 %,
-    #    written to OUT/real.urdf for inspection.
-    arms = gp_ctc.load_arm_pair(args.robot, args.urdf, package_dirs=tuple(args.package_dir),
-                                seed=args.seed, work_dir=args.out)
+    # 1. Load the arm and, unless --real-urdf names one, make a "real" one: masses, COMs and
+    #    inertias perturbed by 10-20 %, written to OUT/real.urdf for inspection.
+    arms = gp_ctc.load_arm_pair(args.robot, args.urdf, args.real_urdf,
+                                package_dirs=tuple(args.package_dir), seed=args.seed,
+                                work_dir=args.out)
     nominal, real = arms.nominal, arms.real
     print(f"{arms.name}: {nominal.nv} joints, real arm in {arms.real_urdf}")
 
