@@ -30,7 +30,8 @@ def random_active(n: int, m: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def greedy_max_error(
-    X: np.ndarray, y: np.ndarray, params: dict, m: int, *, min_cond_var: float = 1e-10
+    X: np.ndarray, y: np.ndarray, params: dict, m: int, *, min_cond_var: float = 1e-10,
+    warn: bool = True,
 ) -> GreedyResult:
     """Greedy ME selection (report eq. 27) in O(n m^2) time and O(n m) memory.
 
@@ -40,8 +41,8 @@ def greedy_max_error(
     ``U = L_M^-1 V`` (so ``V = L_M U``, ``beta = U y``, ``mu = U^T beta``):
     ``v = (k_j - (L_M^T l_j)^T U) / l_jj``, ``l_M = U v``, ``u = (v - U^T l_M) / d_M``.
     Points whose conditional prior variance ``l_jj^2`` is below ``min_cond_var * s`` (duplicates
-    of active points) are skipped; if fewer than ``m`` usable points exist a warning is issued
-    and the smaller set is returned.
+    of active points) are skipped; if fewer than ``m`` usable points exist the smaller set is
+    returned, with a warning if ``warn``.
 
     Args:
         X: Inputs, shape (n, d).
@@ -49,6 +50,7 @@ def greedy_max_error(
         params: Hyperparameter dict.
         m: Number of points to select.
         min_cond_var: Relative floor on the conditional variance of a candidate.
+        warn: Warn when fewer than ``m`` points are selected.
 
     Returns:
         The selection and its factors.
@@ -68,11 +70,9 @@ def greedy_max_error(
     while t < m:
         j = int(np.argmax(score))
         if score[j] < 0.0:
-            warnings.warn(
-                f"only {t} of the requested {m} active points are distinct enough",
-                RuntimeWarning,
-                stacklevel=2,
-            )
+            if warn:
+                warnings.warn(f"only {t} of the requested {m} active points are distinct enough",
+                              RuntimeWarning, stacklevel=2)
             break
         score[j] = -1.0
         d2 = zsq + zsq[j] - 2.0 * (Z @ Z[j])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import NamedTuple
 
 import numpy as np
@@ -213,6 +214,10 @@ class SparseGP:
                                                   self.maxiter, self._bounds(X, y))
         else:
             idx, params = self._select_and_optimize(X, y, m, params, rng)
+            if len(idx) < m:  # said once, for the kept set, not for every EM round's trial
+                warnings.warn(f"only {len(idx)} of the requested {m} active points are distinct "
+                              "enough under the fitted hyperparameters", RuntimeWarning,
+                              stacklevel=3)
         self.params_ = params
         self._active, self._active_y = idx, y[idx].copy()
         factors = posterior_factors(X, y, X[idx], params)  # once for the posterior and objective
@@ -258,7 +263,7 @@ class SparseGP:
             return np.arange(len(X), dtype=np.int64)
         if self.selection == "random":
             return random_active(len(X), m, rng)
-        return greedy_max_error(X, y, params, m).active
+        return greedy_max_error(X, y, params, m, warn=False).active
 
     def _select_and_optimize(self, X, y, m, params, rng) -> tuple[np.ndarray, dict]:
         """EM alternation: select with fixed hyperparameters, optimise with the set fixed."""

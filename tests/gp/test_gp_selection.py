@@ -83,3 +83,21 @@ def test_random_selection_is_seeded():
     c = SparseGP(n_active=10, selection="random", optimize=False, seed=2).fit(X, y).active_
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
+
+
+def test_sparse_gp_warns_once_for_a_short_kept_active_set():
+    """A fit whose data hold fewer distinct points than n_active says so once, for the set it
+    keeps (the EM rounds' trial selections stay quiet)."""
+    import warnings
+
+    from gp_ctc.gp import SparseGP
+
+    X = np.repeat(np.array([[0.0], [1.0], [2.0]]), 10, axis=0)
+    y = np.sin(X[:, 0]) + np.random.default_rng(0).normal(0, 0.05, 30)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        gp = SparseGP(n_active=5, objective="dtc").fit(X, y)
+    short = [w for w in caught if "distinct enough" in str(w.message)]
+    assert len(gp.active_) == 3 and len(short) == 1
+    assert "only 3 of the requested 5" in str(short[0].message)
+    assert short[0].filename == __file__  # points at the caller's fit
