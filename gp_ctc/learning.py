@@ -45,6 +45,10 @@ class LearningOptions:
         relative_noise: Torque-measurement noise std of the training data, relative to each
             joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
         n_test_trajectories: Held-out random trajectories for the test nMSE.
+        em_starts: Offline fits: how many of the best multi-start pilots each run the full EM
+            fit, the highest final objective kept (``SparseGP(em_starts=...)``). None: 1 on a
+            2-joint arm, 2 on larger arms, whose fits land in local optima of visibly
+            different quality (README, "Any URDF arm").
         objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
             ``vfe`` (eq. 37). Measured on the 2R (README, ``benchmarks/bench_choices.py``): with
             periodic inputs the two are close; with raw inputs, those of every larger arm, VFE
@@ -61,6 +65,7 @@ class LearningOptions:
     feature: str = "auto"
     n_trajectories: int | None = None
     crossing_time: float | None = None
+    em_starts: int | None = None
     sample_dt: float = 0.02
     relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
@@ -89,8 +94,11 @@ class LearningOptions:
             crossing = 5.0 if small else 2.5
         if not crossing > 0:
             raise ValueError(f"crossing_time must be > 0 seconds, got {crossing}")
+        starts = self.em_starts if self.em_starts is not None else (1 if small else 2)
+        if starts < 1:
+            raise ValueError(f"em_starts must be >= 1, got {starts}")
         return dataclasses.replace(self, feature=feature, n_trajectories=n_traj,
-                                   crossing_time=crossing)
+                                   crossing_time=crossing, em_starts=starts)
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LearningOptions:
@@ -143,7 +151,8 @@ def offline_result(
     data, test = _datasets(arms, opts, config.seed, extra)
     progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
     residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points, selection=selection,
-                          objective=opts.objective, seed=config.seed).fit(data)
+                          objective=opts.objective, em_starts=opts.em_starts,
+                          seed=config.seed).fit(data)
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
     baseline, _ = timed_simulation(arms.real, config.controller(arms.nominal), trajectory, config)
     rollout, seconds = timed_simulation(arms.real, config.controller(arms.nominal, residual),

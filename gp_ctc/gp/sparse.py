@@ -81,6 +81,12 @@ class SparseGP:
             optimisation of each on a subset; False uses :func:`hyper.init_params` alone. A
             single start can slide into the all-noise optimum when the noise is far from its
             assumed 10 %.
+        em_starts: With ``multi_start``, how many of the best pilot starts each run the full
+            EM fit; the one whose final objective on all the data is highest is kept. The EM
+            fit's outcome is a local optimum that even last-bit changes of the targets or the
+            random optimisation subset can move (measured on the Panda's base joint: final
+            objective 56,268 against 57,916, test nMSE 0.30 against 0.23), so more than one
+            start guards against an unlucky one, at that many times the cost.
         max_em_rounds: Maximum select/optimise rounds in :meth:`fit`.
         em_tol: Stop EM when the objective improves by less than ``em_tol * max(1, |F|)``.
         maxiter: L-BFGS-B iterations per EM round.
@@ -124,6 +130,7 @@ class SparseGP:
         novelty_threshold: float = 0.0,
         param_bounds: dict | None = None,
         multi_start: bool = True,
+        em_starts: int = 1,
         max_em_rounds: int = 5,
         em_tol: float = 1e-4,
         maxiter: int = 100,
@@ -139,9 +146,10 @@ class SparseGP:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         if n_active is not None and (int(n_active) != n_active or n_active < 1):
             raise ValueError(f"n_active must be a positive integer or None, got {n_active!r}")
-        if window < 1 or reoptimize_every < 0 or insert_threshold < 0 or max_em_rounds < 1:
-            raise ValueError("window >= 1, reoptimize_every >= 0, insert_threshold >= 0 and "
-                             "max_em_rounds >= 1 are required")
+        if (window < 1 or reoptimize_every < 0 or insert_threshold < 0 or max_em_rounds < 1
+                or em_starts < 1):
+            raise ValueError("window >= 1, reoptimize_every >= 0, insert_threshold >= 0, "
+                             "max_em_rounds >= 1 and em_starts >= 1 are required")
         self.n_active = None if n_active is None else int(n_active)
         self.selection, self.objective, self.optimize = selection, objective, bool(optimize)
         self.params, self.seed = params, seed
@@ -151,6 +159,7 @@ class SparseGP:
             raise ValueError(f"novelty_threshold must be in [0, 1], got {novelty_threshold}")
         self.novelty_threshold = float(novelty_threshold)
         self.param_bounds, self.multi_start = param_bounds, bool(multi_start)
+        self.em_starts = int(em_starts)
         self.em_tol, self.maxiter = float(em_tol), int(maxiter)
         self.max_opt_points, self.min_auto_points = max_opt_points, int(min_auto_points)
         self.refactor_every, self.min_cond_var = int(refactor_every), float(min_cond_var)
@@ -201,31 +210,39 @@ class SparseGP:
                              "pass n_active=None to make every point active")
         given = None if active is None else check_active(active, n)
         if self.params is not None:
-            params = hyper.check_params(self.params, d)
+            starts = [hyper.check_params(self.params, d)]
         elif self.optimize and self.multi_start:
-            params = self._best_start(X, y, m, given, rng)
+            starts = self._best_starts(X, y, m, given, rng)
         else:
-            params = hyper.init_params(X, y)
-        if given is not None:
-            idx = given
-            if self.optimize:
-                Xo, yo = self._opt_subset(X, y, rng)
-                params, _ = hyper.optimize_params(Xo, yo, X[idx], params, self.objective,
-                                                  self.maxiter, self._bounds(X, y))
-        else:
-            idx, params = self._select_and_optimize(X, y, m, params, rng)
-            if len(idx) < m:  # said once, for the kept set, not for every EM round's trial
-                warnings.warn(f"only {len(idx)} of the requested {m} active points are distinct "
-                              "enough under the fitted hyperparameters", RuntimeWarning,
-                              stacklevel=3)
+            starts = [hyper.init_params(X, y)]
+        best = None
+        for start in starts:  # one full fit per start; the highest final objective is kept
+            idx, params = self._fit_from(X, y, m, given, start, rng)
+            factors = posterior_factors(X, y, X[idx], params)  # for posterior and objective
+            value = objective_from_factors(factors, y, params, self.objective)
+            if best is None or value > best[0]:
+                best = (value, idx, params, factors)
+        self._lml, idx, params, factors = best
+        if given is None and len(idx) < m:  # said once, for the kept set
+            warnings.warn(f"only {len(idx)} of the requested {m} active points are distinct "
+                          "enough under the fitted hyperparameters", RuntimeWarning, stacklevel=3)
         self.params_ = params
         self._active, self._active_y = idx, y[idx].copy()
-        factors = posterior_factors(X, y, X[idx], params)  # once for the posterior and objective
         self._post = posterior_from_factors(factors, X[idx], params)
-        self._lml = objective_from_factors(factors, y, params, self.objective)
         self._tail = (X[-self.window:].copy(), y[-self.window:].copy())
         self._n_seen = n
         return self
+
+    def _fit_from(self, X, y, m, given, params, rng) -> tuple[np.ndarray, dict]:
+        """Active set and hyperparameters from one start: EM with selection, or the
+        ``given`` set with its hyperparameters optimised (if ``optimize``)."""
+        if given is None:
+            return self._select_and_optimize(X, y, m, params, rng)
+        if self.optimize:
+            Xo, yo = self._opt_subset(X, y, rng)
+            params, _ = hyper.optimize_params(Xo, yo, X[given], params, self.objective,
+                                              self.maxiter, self._bounds(X, y))
+        return given, params
 
     def _bounds(self, X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
         """Log-space optimisation bounds: the user's, or derived from the data."""
@@ -233,12 +250,13 @@ class SparseGP:
             return hyper.log_bounds(X, y)
         return hyper.user_log_bounds(self.param_bounds, X.shape[1])
 
-    def _best_start(self, X, y, m, given, rng) -> dict:
-        """The best of :func:`hyper.init_candidates` after a short pilot optimisation.
+    def _best_starts(self, X, y, m, given, rng) -> list[dict]:
+        """The ``em_starts`` best of :func:`hyper.init_candidates` after a short pilot
+        optimisation, best first.
 
         Each start gets ``PILOT_ITERS`` L-BFGS-B iterations on a random pilot subset of at most
         ``PILOT_POINTS`` points, with the ``given`` active set or a random one of size m; the
-        start whose pilot reaches the highest objective is returned (its pilot-optimised
+        starts whose pilots reach the highest objectives are returned (their pilot-optimised
         values). Scoring the starts at their initial values instead was measured to pick
         starts that end in worse optima (GP benchmark: SMSE 0.034 against 0.016).
         """
@@ -248,7 +266,8 @@ class SparseGP:
         bounds = self._bounds(X, y)
         pilots = [hyper.optimize_params(Xp, yp, Xa, start, self.objective, PILOT_ITERS, bounds)
                   for start in hyper.init_candidates(X, y)]
-        return max(pilots, key=lambda pilot: pilot[1])[0]
+        ranked = sorted(pilots, key=lambda pilot: -pilot[1])  # stable: ties keep their order
+        return [params for params, _ in ranked[: self.em_starts]]
 
     def _opt_subset(self, X, y, rng) -> tuple[np.ndarray, np.ndarray]:
         """At most ``max_opt_points`` random rows for hyperparameter optimisation."""

@@ -53,3 +53,19 @@ def test_given_params_skip_the_multi_start():
     gp = SparseGP(20, params=p, optimize=False).fit(X, y)
     assert gp.params_["signal_var"] == 0.3 and gp.params_["noise_var"] == 0.05
     np.testing.assert_array_equal(gp.params_["lengthscales"], p["lengthscales"])
+
+
+def test_more_em_starts_keep_the_best_final_objective():
+    """em_starts = k runs the full EM fit from the k best pilot starts and keeps the highest
+    final objective: the first of them is the em_starts = 1 fit, so the objective can only
+    rise, and the kept model is the one that objective belongs to."""
+    X, y, _, _ = _noisy_problem(5, n=1500)
+    one = SparseGP(n_active=20, objective="dtc", seed=3).fit(X, y)
+    three = SparseGP(n_active=20, objective="dtc", seed=3, em_starts=3).fit(X, y)
+    assert three.log_marginal_likelihood() >= one.log_marginal_likelihood()
+    refit = SparseGP(n_active=20, objective="dtc", optimize=False, params=three.params_)
+    refit.fit(X, y, active=three.active_)
+    assert refit.log_marginal_likelihood() == pytest.approx(three.log_marginal_likelihood(),
+                                                           rel=1e-10)
+    with pytest.raises(ValueError, match="em_starts >= 1"):
+        SparseGP(em_starts=0)
