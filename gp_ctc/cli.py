@@ -124,10 +124,15 @@ def _cmd_replay(args) -> int:
         raise _UsageError(f"{args.rollout}: no such rollout file")
     rollout = Rollout.load(args.rollout)
     meta = rollout.meta
-    if "arm_source" not in meta:
+    if "arm_source" in meta:
+        described = meta["arm_source"]
+    elif "real_urdf" in meta:  # rollouts written before the meta held the whole source
+        described = {"urdf": meta["real_urdf"], "package_dirs": meta.get("package_dirs", []),
+                     "locked_joints": meta.get("locked_joints", [])}
+    else:
         raise _UsageError(f"{args.rollout}: rollout meta lacks 'arm_source' (not written by run)")
     try:
-        source = ArmSource.from_dict(meta["arm_source"], where=f"{args.rollout}: meta")
+        source = ArmSource.from_dict(described, where=f"{args.rollout}: meta")
     except ValueError as exc:
         raise _UsageError(str(exc)) from exc
     robot = RobotModel.from_source(source, name=meta.get("robot", ""))

@@ -83,7 +83,12 @@ def test_replay_rebuilds_the_arm_from_the_rollout(tmp_path, capsys):
     assert main(["replay", str(out / "rollout.npz"), "--out", str(html)]) == 0
     assert html.stat().st_size > 100_000
     rollout = Rollout.load(out / "rollout.npz")
-    rollout.meta.pop("arm_source")
+    source = rollout.meta.pop("arm_source")
+    rollout.meta.update(real_urdf=source["urdf"], package_dirs=[], locked_joints=[])
+    rollout.save(tmp_path / "old.npz")  # the meta of earlier versions still replays
+    assert main(["replay", str(tmp_path / "old.npz"), "--out", str(tmp_path / "old.html")]) == 0
+    for key in ("real_urdf", "package_dirs", "locked_joints"):
+        rollout.meta.pop(key)
     rollout.save(tmp_path / "bare.npz")
     assert main(["replay", str(tmp_path / "bare.npz")]) == 2
     assert "bare.npz: rollout meta lacks 'arm_source'" in capsys.readouterr().err
