@@ -19,8 +19,11 @@ __all__ = ["FORMAT_VERSION", "load_model", "save_model"]
 
 FORMAT_VERSION = 1
 _PARAM_KEYS = ("lengthscales", "signal_var", "noise_var")
-_CONFIG = [p for p in inspect.signature(SparseGP.__init__).parameters
-           if p not in ("self", "params", "param_bounds")]
+_SIGNATURE = inspect.signature(SparseGP.__init__).parameters
+_CONFIG = [p for p in _SIGNATURE if p not in ("self", "params", "param_bounds")]
+# A None-valued setting is not stored, so a missing key means None for the settings that may
+# be None; any other missing key is a setting newer than the file: it gets its default.
+_NULLABLE = {p for p in _CONFIG if "None" in str(_SIGNATURE[p].annotation)}
 _BOUND_KEYS = ("lengthscales", "signal_var", "noise_var")
 
 
@@ -81,7 +84,8 @@ def _scalar(a: np.ndarray):
 
 def _gp_from(arrs, p: str) -> SparseGP:
     """Rebuild one :class:`SparseGP` from :func:`_gp_arrays` output."""
-    cfg = {n: _scalar(arrs[f"{p}cfg/{n}"]) if f"{p}cfg/{n}" in arrs else None for n in _CONFIG}
+    cfg = {n: _scalar(arrs[f"{p}cfg/{n}"]) if f"{p}cfg/{n}" in arrs
+           else (None if n in _NULLABLE else _SIGNATURE[n].default) for n in _CONFIG}
     bounds = None
     if f"{p}bounds/noise_var_lo" in arrs:
         bounds = {k: (np.array(arrs[f"{p}bounds/{k}_lo"]), np.array(arrs[f"{p}bounds/{k}_hi"]))

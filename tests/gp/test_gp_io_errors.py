@@ -143,3 +143,20 @@ def test_multi_output_keeps_its_hyperparameter_bounds(tmp_path):
         np.testing.assert_allclose(back.kwargs["param_bounds"][key], (lo, hi))
         for gp in back.models_:
             assert np.all(lo - 1e-12 <= gp.params_[key]) and np.all(gp.params_[key] <= hi + 1e-12)
+
+
+def test_settings_missing_from_a_file_get_none_or_their_default(tmp_path):
+    """None-valued settings are not stored and come back as None; a setting newer than the
+    file (here em_starts, dropped from it) gets its default instead of None."""
+    X, y = smooth_data(200, 3, 0)
+    gp = SparseGP(n_active=15, seed=None, max_opt_points=None, em_starts=2, maxiter=20).fit(X, y)
+    path = tmp_path / "model.npz"
+    gp.save(path)
+    back = SparseGP.load(path)
+    assert (back.seed, back.max_opt_points, back.em_starts) == (None, None, 2)
+    arrays = dict(np.load(path))
+    del arrays["cfg/em_starts"]
+    np.savez(tmp_path / "older.npz", **arrays)
+    older = SparseGP.load(tmp_path / "older.npz")
+    assert older.em_starts == 1 and older.seed is None
+    np.testing.assert_array_equal(older.predict(X[:5]), gp.predict(X[:5]))
