@@ -89,16 +89,25 @@ class ArmSource:
             raise ValueError(f"{where}: unknown arm source fields {unknown}")
         return cls(**d).normalized()
 
-    def check_sizes(self, nv: int) -> None:
-        """Raise a ValueError naming the file and field whose joint vectors are not of size nv."""
-        fields = {"reference_q": [self.reference_q]}
-        fields["training_box"] = list(self.training_box or ())
-        fields["reference_motion"] = list(self.reference_motion or ())
-        for field, vectors in fields.items():
-            for v in vectors:
-                if v is not None and len(v) != nv:
-                    raise ValueError(f"{self.urdf}: {field} has {len(v)} entries, the arm {nv} "
-                                     "joints")
+    def check(self, joint_names: Sequence[str], lower: np.ndarray, upper: np.ndarray) -> None:
+        """Raise a ValueError naming the file, field (and joint) of a joint vector that has the
+        wrong size, lies outside the limits [lower, upper] [rad], or of a box not lower < upper.
+        """
+        nv = len(joint_names)
+        vectors = [("reference_q", self.reference_q)]
+        vectors += [("training_box", v) for v in self.training_box or ()]
+        vectors += [("reference_motion", v) for v in self.reference_motion or ()]
+        for field, v in vectors:
+            if v is None:
+                continue
+            if len(v) != nv:
+                raise ValueError(f"{self.urdf}: {field} has {len(v)} entries, the arm {nv} joints")
+            off = np.flatnonzero((np.asarray(v) < lower - 1e-9) | (np.asarray(v) > upper + 1e-9))
+            if off.size:
+                j = int(off[0])
+                raise ValueError(
+                    f"{self.urdf}: {field} puts joint '{joint_names[j]}' at {v[j]:.4g} rad, "
+                    f"outside its limits [{lower[j]:.4g}, {upper[j]:.4g}]")
         if self.training_box is not None and not np.all(
                 np.less(self.training_box[0], self.training_box[1])):
             raise ValueError(f"{self.urdf}: training_box needs lower < upper, got "
@@ -186,10 +195,8 @@ class RobotModel:
             validate: Check the file first (inertials, meshes) for clear errors.
             reference_q: The arm's reference configuration [rad], shape (nv,), if known.
         """
-        ref = None if reference_q is None else tuple(float(v) for v in reference_q)
-        source = ArmSource(Path(urdf), tuple(Path(p) for p in package_dirs), tuple(locked_joints),
-                           ref)
-        return cls.from_source(source, name, validate)
+        return cls.from_source(ArmSource(urdf, package_dirs, locked_joints, reference_q), name,
+                               validate)
 
     @classmethod
     def from_source(cls, source: ArmSource, name: str = "", validate: bool = True) -> RobotModel:
@@ -213,27 +220,9 @@ class RobotModel:
             raise URDFError(f"{source.urdf}: Pinocchio cannot load it: {exc}") from exc
         if source.locked_joints:
             model, visual = cls._lock(model, visual, source.locked_joints, source.urdf)
-        source.check_sizes(model.nv)
-        arm = cls(model, visual, name=name or model.name, source=source)
-        arm._check_within_limits()
-        return arm
-
-    def _check_within_limits(self) -> None:
-        """Raise a ValueError naming the file, field and joint of a source vector off limits."""
-        src, lo, hi = self.source, self.lower_limits, self.upper_limits
-        vectors = {"reference_q": [src.reference_q],
-                   "training_box": list(src.training_box or ()),
-                   "reference_motion": list(src.reference_motion or ())}
-        for field, values in vectors.items():
-            for v in values:
-                if v is None:
-                    continue
-                off = np.flatnonzero((np.asarray(v) < lo - 1e-9) | (np.asarray(v) > hi + 1e-9))
-                if off.size:
-                    j = int(off[0])
-                    raise ValueError(
-                        f"{src.urdf}: {field} puts joint '{self.joint_names[j]}' at {v[j]:.4g} "
-                        f"rad, outside its limits [{lo[j]:.4g}, {hi[j]:.4g}]")
+        source.check(list(model.names)[1:], np.array(model.lowerPositionLimit),
+                     np.array(model.upperPositionLimit))
+        return cls(model, visual, name=name or model.name, source=source)
 
     @classmethod
     def from_example_robot_data(cls, name: str) -> RobotModel:
