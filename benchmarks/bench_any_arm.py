@@ -1,8 +1,10 @@
 """fl-mismatch and gp-offline-unknown (m = 100) on UR5 and Panda, over several seeds.
 
-Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 3] [--robots ur5 panda]``; writes
-the ``any_arm`` section of benchmarks/RESULTS.md. Each seed draws a new real arm (the seeded
-10–20 % perturbation), new training trajectories and new noise; the unseen trajectory is fixed.
+Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 3] [--robots ur5 panda]
+[--prior-mean rigid_body]``; writes the ``any_arm`` section of benchmarks/RESULTS.md
+(``any_arm_rigid_body`` with the rigid-body regressor under the GPs). Each seed draws a new
+real arm (the seeded 10–20 % perturbation), new training trajectories and new noise; the
+unseen trajectory is fixed.
 Target (issue 6): the GP cuts the unseen trajectory's RMS error by ≥ 3× on every joint.
 """
 
@@ -37,13 +39,15 @@ def perfect_model_rms(robot: str, seed: int, work_dir: Path) -> list[float]:
     return tracking_metrics(rollout)["rms_error"]
 
 
-def run(robots: list[str], seeds: int) -> dict:
+def run(robots: list[str], seeds: int, prior_mean: str = "zero") -> dict:
     """results[robot] = list of (fl-mismatch, gp-offline-unknown metrics, perfect-model RMS)."""
     results: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for robot in robots:
             for seed in range(seeds):
-                config = RunConfig(robot=robot, seed=seed, active_points=M, replay=False)
+                options = {} if prior_mean == "zero" else {"prior_mean": prior_mean}
+                config = RunConfig(robot=robot, seed=seed, active_points=M, replay=False,
+                                   options=options)
                 fl, gp = (run_scenario(name, config, Path(tmp) / f"{robot}-{name}-{seed}")
                           for name in ("fl-mismatch", "gp-offline-unknown"))
                 floor = perfect_model_rms(robot, seed, Path(tmp))
@@ -60,7 +64,7 @@ def _active(n_active: list[int]) -> str:
     return f"{M} each" if min(n_active) == M else " / ".join(str(n) for n in n_active)
 
 
-def markdown(results: dict) -> str:
+def markdown(results: dict, prior_mean: str = "zero") -> str:
     rows = ["| arm | seed | fl-mismatch RMS [rad] | unseen, no GP, RMS [rad] | unseen, GP, RMS [rad] | "
             "improvement (per joint) | perfect model's improvement | test nMSE | active points | "
             "fit [s] | GP loop real-time factor |",
@@ -81,8 +85,9 @@ def markdown(results: dict) -> str:
                 f"{gp['timing']['realtime_factor']:.1f}× |")
         worst = min(float(np.min(gp["improvement"])) for _, gp, _ in runs)
         verdict.append(f"| {robot} | {met} of {len(runs)} | {worst:.2f}× |")
+    under = "" if prior_mean == "zero" else f", GPs on the {prior_mean} prior mean"
     return (
-        "## UR5 and Panda: fl-mismatch and gp-offline-unknown, m = 100 "
+        f"## UR5 and Panda: fl-mismatch and gp-offline-unknown, m = 100{under} "
         "(`benchmarks/bench_any_arm.py`)\n\n"
         f"{machine_line()}. Bold: below the 3× target. Each seed is a different real arm. "
         "*Perfect model*: the real arm's own model in the controller (what an exact residual "
@@ -95,9 +100,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
+    parser.add_argument("--prior-mean", default="zero", choices=["zero", "rigid_body"])
     args = parser.parse_args()
-    text = markdown(run(args.robots, args.seeds))
-    write_section("any_arm", text)
+    text = markdown(run(args.robots, args.seeds, args.prior_mean), args.prior_mean)
+    write_section("any_arm" if args.prior_mean == "zero" else f"any_arm_{args.prior_mean}", text)
     print(text)
 
 

@@ -50,6 +50,9 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
     p.add_argument("--duration", type=_positive_float, help="simulated time [s] (default 5)")
     p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
+    p.add_argument("--prior-mean", choices=["zero", "rigid-body"], default="zero",
+                   help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
+                        "least-squares rigid-body regressor (rigid-body)")
     _add_arm_flags(p)
 
 
@@ -81,6 +84,8 @@ def _config(args: argparse.Namespace, **overrides):
     )
     if hasattr(args, "active_points"):
         fields.update(active_points=args.active_points, duration=args.duration)
+        if args.prior_mean != "zero":
+            fields.update(options={"prior_mean": args.prior_mean.replace("-", "_")})
     fields.update(overrides)
     return RunConfig(**fields)
 

@@ -16,11 +16,14 @@ from .dataset import (
 )
 from .progress import Progress
 from .residual import GPResidual
+from .rigid_body_mean import RigidBodyMean
 from .scenarios import RunConfig, ScenarioResult, register, timed_simulation
 from .simulation import Rollout, tracking_metrics
 from .trajectory import Trajectory
 
-__all__ = ["LearningOptions", "offline_result", "online_result"]
+__all__ = ["PRIOR_MEANS", "LearningOptions", "offline_result", "online_result"]
+
+PRIOR_MEANS = ("zero", "rigid_body")
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,11 @@ class LearningOptions:
             ``vfe`` (eq. 37). Measured on the 2R (README, ``benchmarks/bench_choices.py``): with
             periodic inputs the two are close; with raw inputs, those of every larger arm, VFE
             tracks 3–6× worse at m = 50.
+        prior_mean: Offline fits: ``zero`` (the GPs alone, the report's model) or
+            ``rigid_body``: the rigid-body regressor Δu = Y(q, q̇, q̈) Δπ fitted by least squares
+            under the GPs (:class:`~gp_ctc.rigid_body_mean.RigidBodyMean`). A mismatch of masses,
+            COMs and inertias, as every perturbed arm here, lies wholly in its span, so the GPs
+            are left only what a real arm adds (friction, flexibility); README, "Any URDF arm".
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
@@ -70,6 +78,7 @@ class LearningOptions:
     relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
     objective: str = "dtc"
+    prior_mean: str = "zero"
     online_update_every: int = 5
     online_window: int = 400
     online_reoptimize_every: int = 200
@@ -94,6 +103,8 @@ class LearningOptions:
             crossing = 5.0 if small else 2.5
         if not crossing > 0:
             raise ValueError(f"crossing_time must be > 0 seconds, got {crossing}")
+        if self.prior_mean not in PRIOR_MEANS:
+            raise ValueError(f"unknown prior_mean '{self.prior_mean}'; choose from {PRIOR_MEANS}")
         starts = self.em_starts if self.em_starts is not None else (1 if small else 2)
         if starts < 1:
             raise ValueError(f"em_starts must be >= 1, got {starts}")
@@ -150,9 +161,10 @@ def offline_result(
     progress(label, "generating residual data")
     data, test = _datasets(arms, opts, config.seed, extra)
     progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
+    mean = RigidBodyMean(arms.nominal) if opts.prior_mean == "rigid_body" else None
     residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points, selection=selection,
                           objective=opts.objective, em_starts=opts.em_starts,
-                          seed=config.seed).fit(data)
+                          prior_mean=mean, seed=config.seed).fit(data)
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
     baseline, _ = timed_simulation(arms.real, config.controller(arms.nominal), trajectory, config)
     rollout, seconds = timed_simulation(arms.real, config.controller(arms.nominal, residual),
@@ -238,6 +250,9 @@ def residual_prior(arms: ArmPair, feature: str, opts: LearningOptions) -> tuple[
 def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> ScenarioResult:
     """Start with no data and learn while running the reference trajectory (several passes)."""
     opts = LearningOptions.from_config(config).resolved(arms)
+    if opts.prior_mean != "zero":
+        raise ValueError(f"gp-online learns from no data: prior_mean '{opts.prior_mean}' needs an "
+                         "offline fit; use it with the gp-offline-* scenarios")
     traj = reference_trajectory(arms.nominal)
     params, bounds = residual_prior(arms, opts.feature, opts)
     residual = GPResidual(

@@ -12,6 +12,7 @@ import numpy as np
 from .dataset import FEATURE_MAPS, ResidualData, features
 from .files import write_text_atomic
 from .gp import SparseGP, StackedPredictor
+from .rigid_body_mean import RigidBodyMean
 
 __all__ = ["GPResidual"]
 
@@ -31,6 +32,10 @@ class GPResidual:
         params: Initial (or, with ``optimize=False``, fixed) hyperparameters: one dict for every
             joint, a list of one dict per joint, or None to initialise from the data.
         param_bounds: Hyperparameter bounds (SparseGP ``param_bounds``), likewise per joint.
+        prior_mean: A parametric model of the residual under the GPs, with ``fit(data)``,
+            ``predict(q, dq, ddq)`` (n, nv) and ``predict_one(q, dq, ddq)`` (nv,), such as
+            :class:`~gp_ctc.rigid_body_mean.RigidBodyMean`: :meth:`fit` fits it first and the
+            GPs learn what it leaves. None: the GPs alone (the report's model).
         gp_kwargs: Further SparseGP arguments (selection, objective, seed, window, ...).
     """
 
@@ -41,10 +46,12 @@ class GPResidual:
         n_active: int = 50,
         params: dict | list[dict] | None = None,
         param_bounds: dict | list[dict] | None = None,
+        prior_mean=None,
         **gp_kwargs,
     ) -> None:
         features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
         self.nv, self.feature, self.n_active = int(nv), feature, int(n_active)
+        self.prior_mean = prior_mean
         self.gp_kwargs = dict(gp_kwargs)
         seed = self.gp_kwargs.pop("seed", 0)
         params, param_bounds = _per_joint("params", params, nv), _per_joint(
@@ -69,6 +76,7 @@ class GPResidual:
     def fit(self, data: ResidualData) -> GPResidual:
         """Fit every joint's GP offline (active-set selection and hyperparameters).
 
+        The ``prior_mean`` model, if any, is fitted first and the GPs learn what it leaves.
         The GPs have a zero prior mean, so each joint's targets are centred first; the mean is
         kept in ``offset`` and added back to every prediction.
         """
@@ -76,9 +84,12 @@ class GPResidual:
             raise ValueError(f"data has {data.y.shape[1]} joints, the residual model {self.nv}")
         X = data.inputs(self.feature)
         start = time.perf_counter()
-        self.offset = data.y.mean(axis=0)
+        y = data.y
+        if self.prior_mean is not None:
+            y = y - self.prior_mean.fit(data).predict(data.q, data.dq, data.ddq)
+        self.offset = y.mean(axis=0)
         for j, gp in enumerate(self.gps):
-            gp.fit(X, data.y[:, j] - self.offset[j])
+            gp.fit(X, y[:, j] - self.offset[j])
         self.fit_seconds = time.perf_counter() - start
         self._has_data, self._stacked, self._online = True, None, False
         return self
@@ -93,6 +104,8 @@ class GPResidual:
         x = self._map(q, dq, ddq)
         self._has_data, self._online = True, True
         y = np.asarray(y, dtype=np.float64) - self.offset
+        if self.prior_mean is not None:
+            y = y - self.prior_mean.predict_one(q, dq, ddq)
         return sum(bool(gp.update(x, float(y[j]))) for j, gp in enumerate(self.gps))
 
     # ------------------------------------------------------------------ prediction
@@ -110,11 +123,14 @@ class GPResidual:
             if self._stacked is None:
                 self._stacked = StackedPredictor(self.gps)
             mean, std = self._stacked.predict_one(x)
-            return mean + self.offset, std
-        out = np.empty((2, self.nv))
-        for j, gp in enumerate(self.gps):
-            out[0, j], out[1, j] = gp.predict_one(x)
-        return out[0] + self.offset, out[1]
+        else:
+            mean, std = np.empty(self.nv), np.empty(self.nv)
+            for j, gp in enumerate(self.gps):
+                mean[j], std[j] = gp.predict_one(x)
+        mean += self.offset
+        if self.prior_mean is not None:
+            mean += self.prior_mean.predict_one(q, dq, v)
+        return mean, std
 
     def predict(
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
@@ -122,7 +138,10 @@ class GPResidual:
         """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
         X = self.inputs(q, dq, ddq)
         pairs = [gp.predict(X, return_std=True) for gp in self.gps]
-        return np.stack([p[0] for p in pairs], 1) + self.offset, np.stack([p[1] for p in pairs], 1)
+        mean = np.stack([p[0] for p in pairs], 1) + self.offset
+        if self.prior_mean is not None:
+            mean += self.prior_mean.predict(q, dq, ddq)
+        return mean, np.stack([p[1] for p in pairs], 1)
 
     def test_nmse(self, data: ResidualData) -> list[float]:
         """Normalised mean squared error per joint on held-out data (noise-free targets)."""
@@ -150,13 +169,20 @@ class GPResidual:
             gp.save(folder / f"gp_{j}.npz")
         meta = {"format_version": RESIDUAL_FORMAT, "nv": self.nv, "feature": self.feature,
                 "n_active": self.n_active, "fit_seconds": self.fit_seconds,
-                "offset": self.offset.tolist()}
+                "offset": self.offset.tolist(),
+                "prior_mean": None if self.prior_mean is None else self.prior_mean.to_dict()}
         write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
         return folder
 
     @classmethod
-    def load(cls, folder: str | os.PathLike) -> GPResidual:
-        """Read a residual model written by :meth:`save`; errors name the file."""
+    def load(cls, folder: str | os.PathLike, model=None) -> GPResidual:
+        """Read a residual model written by :meth:`save`; errors name the file.
+
+        Args:
+            folder: What :meth:`save` wrote.
+            model: The nominal :class:`~gp_ctc.robot.RobotModel`; needed only when the file
+                holds a rigid-body prior mean.
+        """
         folder = Path(folder)
         path = folder / "residual.json"
         try:
@@ -165,13 +191,21 @@ class GPResidual:
             raise ValueError(f"{path}: cannot read residual model: {exc}") from exc
         if meta.get("format_version") != RESIDUAL_FORMAT:
             raise ValueError(f"{path}: format {meta.get('format_version')}, expected {RESIDUAL_FORMAT}")
-        model = cls(meta["nv"], meta["feature"], meta["n_active"])
-        model.gps = [SparseGP.load(folder / f"gp_{j}.npz") for j in range(model.nv)]
-        model.fit_seconds = float(meta.get("fit_seconds", 0.0))
-        model._has_data = True
-        model.offset = np.array(meta.get("offset", np.zeros(model.nv)), dtype=np.float64)
-        model._online = any(gp._online is not None for gp in model.gps)  # noqa: SLF001
-        return model
+        out = cls(meta["nv"], meta["feature"], meta["n_active"])
+        out.gps = [SparseGP.load(folder / f"gp_{j}.npz") for j in range(out.nv)]
+        out.fit_seconds = float(meta.get("fit_seconds", 0.0))
+        out._has_data = True
+        out.offset = np.array(meta.get("offset", np.zeros(out.nv)), dtype=np.float64)
+        out._online = any(gp._online is not None for gp in out.gps)  # noqa: SLF001
+        described = meta.get("prior_mean")
+        if described is not None:
+            if described.get("kind") != "rigid_body":
+                raise ValueError(f"{path}: unknown prior_mean kind {described.get('kind')!r}")
+            if model is None:
+                raise ValueError(f"{path}: holds a rigid-body prior mean; pass the nominal arm, "
+                                 "GPResidual.load(folder, model=...)")
+            out.prior_mean = RigidBodyMean.from_dict(described, model, where=f"{path}: prior_mean")
+        return out
 
 
 def _per_joint(name: str, value: dict | list[dict] | None, nv: int) -> list:

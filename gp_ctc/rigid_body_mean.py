@@ -1,0 +1,90 @@
+"""A parametric prior mean for the torque residual: the rigid-body regressor, Δu ≈ Y(q, q̇, q̈) Δπ.
+
+Inverse dynamics is linear in the 10 inertial parameters of every body (mass, first moments,
+rotational inertia), τ = Y(q, q̇, q̈) π (Pinocchio's ``computeJointTorqueRegressor``). A real arm
+whose masses, centres of mass or inertias differ from the model's has the residual
+Δu = Y (π_real − π_nominal) exactly, so a least-squares Δπ under a GP (which then learns what the
+rigid-body model cannot express: friction, flexibility, unmodelled payloads) is the
+semi-parametric model of Nguyen-Tuong and Peters (ICRA 2010).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .dataset import ResidualData
+from .robot import RobotModel
+
+__all__ = ["RigidBodyMean"]
+
+
+class RigidBodyMean:
+    """Δu(q, q̇, q̈) = Y(q, q̇, q̈) Δπ [N m], with Δπ fitted by weighted least squares.
+
+    Args:
+        model: The nominal arm (its kinematics define Y).
+        rcond: Directions of the (column-scaled) normal matrix with an eigenvalue below
+            ``rcond`` times the largest are not identifiable from the data and stay at zero
+            (minimum-norm solution): many combinations of inertial parameters never act on
+            the joints.
+    """
+
+    def __init__(self, model: RobotModel, rcond: float = 1e-10) -> None:
+        self.model = model
+        self.rcond = float(rcond)
+        self.n_params = 10 * (model.model.njoints - 1)
+        self.delta = np.zeros(self.n_params)  # Δπ, 10 per moving body, Pinocchio's order
+
+    def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Y at one state, shape (nv, 10 · bodies); a view Pinocchio overwrites on the next call."""
+        m = self.model
+        return pin.computeJointTorqueRegressor(m.model, m.data, q, dq, ddq)
+
+    def fit(self, data: ResidualData) -> RigidBodyMean:
+        """Δπ minimising Σ_i ‖(y_i − Y_i Δπ) / σ‖², σ the data's per-joint noise std."""
+        nv = self.model.nv
+        if data.y.shape[1] != nv:
+            raise ValueError(f"data has {data.y.shape[1]} joints, the arm {nv}")
+        sigma = np.asarray(data.noise_std, dtype=np.float64)
+        w2 = 1.0 / sigma**2 if np.all(sigma > 0) else np.ones(nv)
+        normal = np.zeros((self.n_params, self.n_params))
+        rhs = np.zeros(self.n_params)
+        for q, dq, ddq, y in zip(data.q, data.dq, data.ddq, data.y, strict=True):
+            wy = w2[:, None] * self.regressor(q, dq, ddq)
+            normal += wy.T @ self.regressor(q, dq, ddq)
+            rhs += wy.T @ y
+        scale = np.sqrt(np.diag(normal))
+        scale[scale == 0.0] = 1.0
+        vals, vecs = np.linalg.eigh(normal / np.outer(scale, scale))
+        keep = vals > self.rcond * vals.max()
+        proj = vecs[:, keep].T @ (rhs / scale)
+        self.delta = (vecs[:, keep] @ (proj / vals[keep])) / scale
+        if not np.all(np.isfinite(self.delta)):
+            raise ValueError("rigid-body mean: the least-squares fit is not finite (bad data?)")
+        return self
+
+    def predict_one(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Δu at one state [N m], shape (nv,)."""
+        return self.regressor(q, dq, ddq) @ self.delta
+
+    def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
+        return np.array([self.predict_one(*s) for s in zip(q, dq, ddq, strict=True)]).reshape(
+            np.shape(q)[0], self.model.nv)
+
+    def to_dict(self) -> dict:
+        """JSON-serialisable state (the model itself is not stored)."""
+        return {"kind": "rigid_body", "rcond": self.rcond, "delta": self.delta.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict, model: RobotModel, where: str = "rigid-body mean") -> RigidBodyMean:
+        """Rebuild from :meth:`to_dict` for ``model``; a parameter count that does not fit is an
+        error naming ``where``."""
+        mean = cls(model, d.get("rcond", 1e-10))
+        delta = np.asarray(d.get("delta", ()), dtype=np.float64)
+        if delta.shape != (mean.n_params,):
+            raise ValueError(f"{where}: 'delta' has {delta.size} parameters, the arm "
+                             f"'{model.name}' needs {mean.n_params}")
+        mean.delta = delta
+        return mean

@@ -1,0 +1,118 @@
+"""The rigid-body regressor prior mean, alone and under the GPs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from gp_ctc.arms import load_arm_pair, training_box
+from gp_ctc.cli import main
+from gp_ctc.dataset import random_training_trajectories, residual_dataset
+from gp_ctc.learning import LearningOptions
+from gp_ctc.residual import GPResidual
+from gp_ctc.rigid_body_mean import RigidBodyMean
+from gp_ctc.scenarios import RunConfig, run_scenario
+
+
+@pytest.fixture(scope="module")
+def ur5_pair(tmp_path_factory):
+    return load_arm_pair("ur5", seed=3, work_dir=tmp_path_factory.mktemp("ur5"))
+
+
+def _data(arms, seed, count=3, noise=0.0):
+    rng = np.random.default_rng(seed)
+    lo, hi = training_box(arms.nominal)
+    motions = random_training_trajectories(rng, lo, hi, count, crossing_time=2.5)
+    return residual_dataset(arms.nominal, arms.real, motions, rng, sample_dt=0.05,
+                            relative_noise=noise)
+
+
+def test_regressor_times_parameters_is_inverse_dynamics(ur5, rng):
+    """Y(q, q̇, q̈) π_nominal reproduces RNEA: the regressor is the model's, in its order."""
+    mean = RigidBodyMean(ur5)
+    pi = np.concatenate([ur5.model.inertias[i].toDynamicParameters()
+                         for i in range(1, ur5.model.njoints)])
+    for _ in range(5):
+        q, dq, ddq = rng.uniform(-2, 2, (3, ur5.nv))
+        assert np.allclose(mean.regressor(q, dq, ddq) @ pi, ur5.inverse_dynamics(q, dq, ddq),
+                           atol=1e-10)
+
+
+def test_fit_recovers_an_inertial_mismatch_on_unseen_states(ur5_pair):
+    """A mass/COM/inertia mismatch lies in the regressor's span: noise-free data give it back
+    on other states to rounding, and predict_one equals the batch path."""
+    mean = RigidBodyMean(ur5_pair.nominal).fit(_data(ur5_pair, 0))
+    test = _data(ur5_pair, 1, count=1)
+    pred = mean.predict(test.q, test.dq, test.ddq)
+    assert pred.shape == test.y_clean.shape
+    nmse = ((pred - test.y_clean) ** 2).mean(0) / test.y_clean.var(0)
+    assert nmse.max() < 1e-8
+    assert np.allclose(mean.predict_one(test.q[7], test.dq[7], test.ddq[7]), pred[7])
+
+
+def test_gp_residual_with_rigid_body_mean_beats_the_gps_alone(ur5_pair):
+    """With noisy data the mean carries the inertial mismatch; the GPs alone at the same
+    budget leave far more on held-out motion."""
+    data, test = _data(ur5_pair, 0, noise=0.01), _data(ur5_pair, 1, count=1)
+    kwargs = dict(objective="dtc", max_em_rounds=1, maxiter=20, multi_start=False)
+    alone = GPResidual(6, "raw", 20, **kwargs).fit(data)
+    both = GPResidual(6, "raw", 20, prior_mean=RigidBodyMean(ur5_pair.nominal), **kwargs).fit(data)
+    nmse_alone, nmse_both = np.array(alone.test_nmse(test)), np.array(both.test_nmse(test))
+    assert np.all(nmse_both < 0.1 * nmse_alone)
+    step, _ = both.predict_step(test.q[3], test.dq[3], test.ddq[3])
+    batch, _ = both.predict(test.q[:5], test.dq[:5], test.ddq[:5])
+    assert np.allclose(step, batch[3], rtol=1e-6, atol=1e-8)
+
+
+def test_saved_model_with_rigid_body_mean_needs_the_arm_to_load(ur5_pair, tmp_path):
+    """Save/load keeps Δπ; loading without the arm, or for another arm, names the file."""
+    data = _data(ur5_pair, 0, count=2, noise=0.01)
+    res = GPResidual(6, "raw", 10, max_em_rounds=1, maxiter=5, multi_start=False,
+                     prior_mean=RigidBodyMean(ur5_pair.nominal)).fit(data)
+    folder = res.save(tmp_path / "res")
+    back = GPResidual.load(folder, model=ur5_pair.nominal)
+    q, dq, ddq = data.q[:20], data.dq[:20], data.ddq[:20]
+    assert np.array_equal(res.predict(q, dq, ddq)[0], back.predict(q, dq, ddq)[0])
+    with pytest.raises(ValueError, match=r"residual.json: holds a rigid-body prior mean"):
+        GPResidual.load(folder)
+    meta = json.loads((folder / "residual.json").read_text())
+    meta["prior_mean"]["delta"] = meta["prior_mean"]["delta"][:-10]
+    (folder / "residual.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"residual.json: prior_mean: 'delta' has 50 parameters"):
+        GPResidual.load(folder, model=ur5_pair.nominal)
+
+
+def test_prior_mean_option_is_checked(tmp_path):
+    """A misspelt prior mean and the rigid-body mean online (no data to fit it) are errors."""
+    with pytest.raises(ValueError, match="unknown prior_mean 'rigid'"):
+        LearningOptions(prior_mean="rigid").resolved(load_arm_pair())
+    config = RunConfig(duration=0.2, replay=False, options={"prior_mean": "rigid_body"})
+    with pytest.raises(ValueError, match="gp-online learns from no data"):
+        run_scenario("gp-online", config, tmp_path)
+
+
+def test_cli_prior_mean_flag_reaches_the_fit(tmp_path):
+    """gp-ctc run --prior-mean rigid-body records the option in metrics.json."""
+    out = tmp_path / "rb"
+    argv = ["run", "gp-offline-unknown", "--active-points", "10", "--duration", "1",
+            "--no-replay", "--prior-mean", "rigid-body", "--out", str(out)]
+    assert main(argv) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["gp"]["options"]["prior_mean"] == "rigid_body"
+    assert min(metrics["improvement"]) > 1.0
+
+
+def test_link_length_mismatch_is_left_to_the_gps(nominal_2r):
+    """The 2R's real arm also has other link lengths (Table 2): a kinematic change that the
+    nominal arm's regressor cannot express (joint 2 keeps a large part), which the GPs on top
+    then learn."""
+    arms = load_arm_pair()
+    data, test = _data(arms, 0, count=12, noise=0.01), _data(arms, 1, count=2)
+    mean = RigidBodyMean(nominal_2r).fit(data)
+    left = ((mean.predict(test.q, test.dq, test.ddq) - test.y_clean) ** 2).mean(0)
+    left_nmse = left / test.y_clean.var(0)
+    assert left_nmse[1] > 0.01
+    both = GPResidual(2, "periodic", 30, objective="dtc", prior_mean=RigidBodyMean(nominal_2r))
+    assert both.fit(data).test_nmse(test)[1] < left_nmse[1] / 3
