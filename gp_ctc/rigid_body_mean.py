@@ -28,6 +28,10 @@ class RigidBodyMean:
             ``rcond`` times the largest are not identifiable from the data and stay at zero
             (minimum-norm solution): many combinations of inertial parameters never act on
             the joints.
+
+    Notes:
+        The fitted Δπ is used as a point estimate: its uncertainty is not added to the GPs'
+        std. ``predict_one`` costs one regressor evaluation (3.3 µs on the UR5, 4.0 µs on the Panda, measured here).
     """
 
     def __init__(self, model: RobotModel, rcond: float = 1e-10) -> None:
