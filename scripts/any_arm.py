@@ -14,6 +14,7 @@ import numpy as np
 import gp_ctc
 from gp_ctc.dataset import random_training_trajectories, residual_dataset
 from gp_ctc.replay import export_rollout_replay
+from gp_ctc.rigid_body_mean import RigidBodyMean
 
 
 def main() -> None:
@@ -25,6 +26,8 @@ def main() -> None:
     parser.add_argument("--active-points", type=int, default=100)
     parser.add_argument("--trajectories", type=int, default=48, help="random training motions")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--prior-mean", choices=["zero", "rigid-body"], default="zero",
+                        help="GPs alone, or on a least-squares rigid-body regressor")
     parser.add_argument("--out", type=Path, default=Path("results/any_arm"))
     args = parser.parse_args()
 
@@ -43,8 +46,11 @@ def main() -> None:
     motions = random_training_trajectories(rng, lo, hi, args.trajectories, crossing_time=2.5)
     data = residual_dataset(nominal, real, motions, rng)
 
-    # 3. One sparse GP per joint (greedy max-error active set, DTC hyperparameters).
-    residual = gp_ctc.GPResidual(nominal.nv, "raw", args.active_points, objective="dtc")
+    # 3. One sparse GP per joint (greedy max-error active set, DTC hyperparameters), optionally
+    #    on top of the rigid-body regressor fitted by least squares.
+    mean = RigidBodyMean(nominal) if args.prior_mean == "rigid-body" else None
+    residual = gp_ctc.GPResidual(nominal.nv, "raw", args.active_points, objective="dtc",
+                                 prior_mean=mean)
     residual.fit(data)
     print(f"fitted {nominal.nv} GPs on {len(data)} samples in {residual.fit_seconds:.1f} s")
 
