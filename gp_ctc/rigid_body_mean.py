@@ -31,7 +31,8 @@ class RigidBodyMean:
 
     Notes:
         The fitted Δπ is used as a point estimate: its uncertainty is not added to the GPs'
-        std. ``predict_one`` costs one regressor evaluation (3.3 µs on the UR5, 4.0 µs on the Panda, measured here).
+        std. ``predict_one`` costs one regressor evaluation (measured here: 3.3 µs on the
+        UR5, 4.0 µs on the Panda).
     """
 
     def __init__(self, model: RobotModel, rcond: float = 1e-10) -> None:
