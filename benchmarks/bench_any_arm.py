@@ -1,7 +1,7 @@
 """fl-mismatch and gp-offline-unknown (m = 100) on UR5 and Panda, over several seeds.
 
 Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 3] [--robots ur5 panda]
-[--prior-mean rigid_body]``; writes the ``any_arm`` section of benchmarks/RESULTS.md
+[--prior-mean rigid-body]``; writes the ``any_arm`` section of benchmarks/RESULTS.md
 (``any_arm_rigid_body`` with the rigid-body regressor under the GPs). Each seed draws a new
 real arm (the seeded 10–20 % perturbation), new training trajectories and new noise; the
 unseen trajectory is fixed.
@@ -85,11 +85,13 @@ def markdown(results: dict, prior_mean: str = "zero") -> str:
                 f"{gp['timing']['realtime_factor']:.1f}× |")
         worst = min(float(np.min(gp["improvement"])) for _, gp, _ in runs)
         verdict.append(f"| {robot} | {met} of {len(runs)} | {worst:.2f}× |")
-    under = "" if prior_mean == "zero" else f", GPs on the {prior_mean} prior mean"
+    under = "" if prior_mean == "zero" else ", GPs on the rigid-body prior mean"
+    command = "bench_any_arm.py --seeds " + str(len(next(iter(results.values()))))
+    command += "" if prior_mean == "zero" else " --prior-mean rigid-body"
     return (
         f"## UR5 and Panda: fl-mismatch and gp-offline-unknown, m = 100{under} "
         "(`benchmarks/bench_any_arm.py`)\n\n"
-        f"{machine_line()}. Bold: below the 3× target. Each seed is a different real arm. "
+        f"{machine_line()}; `{command}`. Bold: below the 3× target. Each seed is a different real arm. "
         "*Perfect model*: the real arm's own model in the controller (what an exact residual "
         "would give; only the zero-order hold and RK4 errors remain).\n\n"
         + "\n".join(rows) + "\n\n### Target: ≥ 3× on every joint\n\n" + "\n".join(verdict) + "\n"
@@ -100,10 +102,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
-    parser.add_argument("--prior-mean", default="zero", choices=["zero", "rigid_body"])
+    parser.add_argument("--prior-mean", default="zero", choices=["zero", "rigid-body"])
     args = parser.parse_args()
-    text = markdown(run(args.robots, args.seeds, args.prior_mean), args.prior_mean)
-    write_section("any_arm" if args.prior_mean == "zero" else f"any_arm_{args.prior_mean}", text)
+    prior_mean = args.prior_mean.replace("-", "_")
+    text = markdown(run(args.robots, args.seeds, prior_mean), prior_mean)
+    write_section("any_arm" if prior_mean == "zero" else f"any_arm_{prior_mean}", text)
     print(text)
 
 

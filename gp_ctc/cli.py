@@ -104,6 +104,8 @@ def _cmd_run(args) -> int:
 
     if args.scenario not in SCENARIOS:
         raise _UsageError(f"unknown scenario '{args.scenario}'; known: {', '.join(SCENARIOS)}")
+    if args.prior_mean != "zero" and not args.scenario.startswith("gp-offline"):
+        raise _UsageError(f"--prior-mean applies to the gp-offline-* scenarios, not '{args.scenario}'")
     out = args.out or Path("results") / args.scenario
     metrics = run_scenario(args.scenario, _config(args), out, Progress())
     rms = ", ".join(f"{e:.3g}" for e in metrics["tracking"]["rms_error"])

@@ -59,8 +59,9 @@ class LearningOptions:
         prior_mean: Offline fits: ``zero`` (the GPs alone, the report's model) or
             ``rigid_body``: the rigid-body regressor Δu = Y(q, q̇, q̈) Δπ fitted by least squares
             under the GPs (:class:`~gp_ctc.rigid_body_mean.RigidBodyMean`). A mismatch of masses,
-            COMs and inertias, as every perturbed arm here, lies wholly in its span, so the GPs
-            are left only what a real arm adds (friction, flexibility); README, "Any URDF arm".
+            COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
+            span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
+            2R, the changed link lengths; README, "Any URDF arm".
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
@@ -251,8 +252,8 @@ def online_result(arms: ArmPair, config: RunConfig, progress: Progress) -> Scena
     """Start with no data and learn while running the reference trajectory (several passes)."""
     opts = LearningOptions.from_config(config).resolved(arms)
     if opts.prior_mean != "zero":
-        raise ValueError(f"gp-online learns from no data: prior_mean '{opts.prior_mean}' needs an "
-                         "offline fit; use it with the gp-offline-* scenarios")
+        raise ValueError(f"gp-online learns from no data: the {opts.prior_mean} prior mean needs "
+                         "an offline fit; use it with the gp-offline-* scenarios")
     traj = reference_trajectory(arms.nominal)
     params, bounds = residual_prior(arms, opts.feature, opts)
     residual = GPResidual(

@@ -114,9 +114,12 @@ class GPResidual:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Mean and latent std [N m], each (nv,), at one state (q, q̇) and acceleration v.
 
-        Before any data (online learning not started) there is no correction: zeros for both.
+        Before any data (online learning not started) the GPs add nothing: the correction is
+        the prior mean's, if any, else zero, and the std is zero.
         """
         if not self._has_data:
+            if self.prior_mean is not None:
+                return self.prior_mean.predict_one(q, dq, v), np.zeros(self.nv)
             return np.zeros(self.nv), np.zeros(self.nv)
         x = self._map(q, dq, v)
         if not self._online:  # fitted offline: all joints in one stacked evaluation

@@ -24,10 +24,10 @@ class RigidBodyMean:
 
     Args:
         model: The nominal arm (its kinematics define Y).
-        rcond: Directions of the (column-scaled) normal matrix with an eigenvalue below
+        rcond: Directions of the column-scaled normal matrix with an eigenvalue below
             ``rcond`` times the largest are not identifiable from the data and stay at zero
-            (minimum-norm solution): many combinations of inertial parameters never act on
-            the joints.
+            (the minimum-norm solution in column-scaled coordinates): many combinations of
+            inertial parameters never act on the joints (rank 36 of 60 on the UR5).
 
     Notes:
         The fitted Δπ is used as a point estimate: its uncertainty is not added to the GPs'
@@ -42,22 +42,28 @@ class RigidBodyMean:
         self.delta = np.zeros(self.n_params)  # Δπ, 10 per moving body, Pinocchio's order
 
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        """Y at one state, shape (nv, 10 · bodies); a view Pinocchio overwrites on the next call."""
+        """Y at one state [SI units of τ per parameter], a fresh array of shape (nv, 10 · bodies)."""
         m = self.model
         return pin.computeJointTorqueRegressor(m.model, m.data, q, dq, ddq)
 
     def fit(self, data: ResidualData) -> RigidBodyMean:
-        """Δπ minimising Σ_i ‖(y_i − Y_i Δπ) / σ‖², σ the data's per-joint noise std."""
+        """Δπ minimising Σ_i ‖(y_i − Y_i Δπ) / σ‖², σ the data's per-joint noise std.
+
+        A joint with zero noise gets σ = 10⁻⁶ times the largest one (its torques are then
+        fitted almost exactly); noise-free data on every joint weigh all joints equally.
+        """
         nv = self.model.nv
         if data.y.shape[1] != nv:
             raise ValueError(f"data has {data.y.shape[1]} joints, the arm {nv}")
         sigma = np.asarray(data.noise_std, dtype=np.float64)
-        w2 = 1.0 / sigma**2 if np.all(sigma > 0) else np.ones(nv)
+        top = float(sigma.max()) if sigma.size else 0.0
+        w2 = 1.0 / np.maximum(sigma, 1e-6 * top) ** 2 if top > 0 else np.ones(nv)
         normal = np.zeros((self.n_params, self.n_params))
         rhs = np.zeros(self.n_params)
         for q, dq, ddq, y in zip(data.q, data.dq, data.ddq, data.y, strict=True):
-            wy = w2[:, None] * self.regressor(q, dq, ddq)
-            normal += wy.T @ self.regressor(q, dq, ddq)
+            Y = self.regressor(q, dq, ddq)
+            wy = w2[:, None] * Y
+            normal += wy.T @ Y
             rhs += wy.T @ y
         scale = np.sqrt(np.diag(normal))
         scale[scale == 0.0] = 1.0
@@ -80,16 +86,22 @@ class RigidBodyMean:
 
     def to_dict(self) -> dict:
         """JSON-serialisable state (the model itself is not stored)."""
-        return {"kind": "rigid_body", "rcond": self.rcond, "delta": self.delta.tolist()}
+        return {"kind": "rigid_body", "arm": self.model.name, "nv": self.model.nv,
+                "rcond": self.rcond, "delta": self.delta.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict, model: RobotModel, where: str = "rigid-body mean") -> RigidBodyMean:
-        """Rebuild from :meth:`to_dict` for ``model``; a parameter count that does not fit is an
-        error naming ``where``."""
+        """Rebuild from :meth:`to_dict` for ``model``; another joint count, parameter count or
+        non-finite values are an error naming ``where``."""
         mean = cls(model, d.get("rcond", 1e-10))
+        if "nv" in d and d["nv"] != model.nv:
+            raise ValueError(f"{where}: fitted for {d['nv']} joints ('{d.get('arm', '')}'), the arm "
+                             f"'{model.name}' has {model.nv}")
         delta = np.asarray(d.get("delta", ()), dtype=np.float64)
         if delta.shape != (mean.n_params,):
             raise ValueError(f"{where}: 'delta' has {delta.size} parameters, the arm "
                              f"'{model.name}' needs {mean.n_params}")
+        if not np.all(np.isfinite(delta)):
+            raise ValueError(f"{where}: 'delta' holds non-finite values")
         mean.delta = delta
         return mean

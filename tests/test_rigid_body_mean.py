@@ -93,15 +93,49 @@ def test_prior_mean_option_is_checked(tmp_path):
         run_scenario("gp-online", config, tmp_path)
 
 
-def test_cli_prior_mean_flag_reaches_the_fit(tmp_path):
-    """gp-ctc run --prior-mean rigid-body records the option in metrics.json."""
+def test_cli_prior_mean_flag_reaches_the_fit(tmp_path, monkeypatch):
+    """gp-ctc run --prior-mean rigid-body fits the mean and records the option; the flag on a
+    scenario without a GP fit is bad usage."""
+    fitted = []
+    original = RigidBodyMean.fit
+    monkeypatch.setattr(RigidBodyMean, "fit", lambda self, data: fitted.append(len(data))
+                        or original(self, data))
     out = tmp_path / "rb"
     argv = ["run", "gp-offline-unknown", "--active-points", "10", "--duration", "1",
             "--no-replay", "--prior-mean", "rigid-body", "--out", str(out)]
     assert main(argv) == 0
     metrics = json.loads((out / "metrics.json").read_text())
+    assert len(fitted) == 1 and fitted[0] == metrics["gp"]["n_train"]
     assert metrics["gp"]["options"]["prior_mean"] == "rigid_body"
-    assert min(metrics["improvement"]) > 1.0
+    assert main(["run", "fl-mismatch", "--prior-mean", "rigid-body", "--no-replay",
+                 "--out", str(tmp_path / "fl")]) == 2
+
+
+def test_fit_is_the_noise_weighted_least_squares_solution(ur5_pair):
+    """The fitted torques equal those of the σ-weighted least-squares problem solved densely,
+    and differ from the unweighted one (the weights matter: wrist noise is 100x smaller)."""
+    data = _data(ur5_pair, 2, count=1, noise=0.01)
+    mean = RigidBodyMean(ur5_pair.nominal).fit(data)
+    Y = np.stack([mean.regressor(*s) for s in zip(data.q, data.dq, data.ddq, strict=True)])
+    w = 1.0 / data.noise_std
+    dense, *_ = np.linalg.lstsq((w[:, None] * Y).reshape(-1, Y.shape[2]),
+                                (w * data.y).ravel(), rcond=None)
+    plain, *_ = np.linalg.lstsq(Y.reshape(-1, Y.shape[2]), data.y.ravel(), rcond=None)
+    fitted = mean.predict(data.q, data.dq, data.ddq)
+    assert np.allclose(fitted, Y @ dense, rtol=1e-6, atol=1e-9 * np.abs(data.y).max())
+    assert not np.allclose(fitted, Y @ plain, rtol=1e-3, atol=0)
+
+
+def test_prior_mean_corrects_before_any_gp_data_and_checks_the_arm(ur5_pair, nominal_2r):
+    """A fitted mean under a residual that has seen no data yet gives the mean's correction
+    with zero std; a mean saved for 6 joints does not load onto the 2R."""
+    mean = RigidBodyMean(ur5_pair.nominal).fit(_data(ur5_pair, 0, count=1))
+    res = GPResidual(6, "raw", 10, prior_mean=mean)
+    q = np.full(6, 0.3)
+    correction, std = res.predict_step(q, q, q)
+    assert np.array_equal(correction, mean.predict_one(q, q, q)) and not std.any()
+    with pytest.raises(ValueError, match=r"here: fitted for 6 joints .* has 2"):
+        RigidBodyMean.from_dict(mean.to_dict(), nominal_2r, where="here")
 
 
 def test_link_length_mismatch_is_left_to_the_gps(nominal_2r):
