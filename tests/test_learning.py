@@ -140,3 +140,19 @@ def test_targets_are_centred_so_a_constant_offset_is_learnt_exactly(small_data):
     # Without centring the far-away prediction would revert to 0, off by the whole shift; the
     # optimiser sees targets that differ in rounding only, so its optima agree to ~1e-4 N m.
     assert np.allclose(mb - ma, [100.0, -3.0], rtol=0, atol=1e-3)
+
+
+def test_reproduce_runs_every_experiment_into_one_report(tmp_path):
+    """reproduce (what make demo runs) writes one folder per experiment, summary.json with a row
+    each, and index.html linking every metrics.json."""
+    from gp_ctc.report import EXPERIMENTS, reproduce
+
+    config = RunConfig(duration=0.3, replay=False, options=dict(SMALL))
+    index = reproduce(tmp_path, config)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert len(summary["rows"]) == len(EXPERIMENTS) and summary["robot"] == "planar-2r"
+    page = index.read_text()
+    for name, m in EXPERIMENTS:
+        folder = name if m is None else f"{name}-m{m}"
+        assert (tmp_path / folder / "metrics.json").is_file()
+        assert f"{folder}/metrics.json" in page
