@@ -1,6 +1,6 @@
 """fl-mismatch and gp-offline-unknown (m = 100) on UR5 and Panda, over several seeds.
 
-Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 3] [--robots ur5 panda]
+Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 5] [--robots ur5 panda]
 [--prior-mean rigid-body]``; writes the ``any_arm`` section of benchmarks/RESULTS.md
 (``any_arm_rigid_body`` with the rigid-body regressor under the GPs). Each seed draws a new
 real arm (the seeded 10–20 % perturbation), new training trajectories and new noise; the
@@ -100,7 +100,7 @@ def markdown(results: dict, prior_mean: str = "zero") -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
     parser.add_argument("--prior-mean", default="zero", choices=["zero", "rigid-body"])
     args = parser.parse_args()
