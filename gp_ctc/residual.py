@@ -32,10 +32,9 @@ class GPResidual:
         params: Initial (or, with ``optimize=False``, fixed) hyperparameters: one dict for every
             joint, a list of one dict per joint, or None to initialise from the data.
         param_bounds: Hyperparameter bounds (SparseGP ``param_bounds``), likewise per joint.
-        prior_mean: A parametric model of the residual under the GPs, with ``fit(data)``,
-            ``predict(q, dq, ddq)`` (n, nv) and ``predict_one(q, dq, ddq)`` (nv,), such as
-            :class:`~gp_ctc.rigid_body_mean.RigidBodyMean`: :meth:`fit` fits it first and the
-            GPs learn what it leaves. None: the GPs alone (the report's model).
+        prior_mean: A :class:`~gp_ctc.rigid_body_mean.RigidBodyMean` under the GPs:
+            :meth:`fit` fits it first and the GPs learn what it leaves. None: the GPs alone
+            (the report's model).
         gp_kwargs: Further SparseGP arguments (selection, objective, seed, window, ...).
     """
 
@@ -46,7 +45,7 @@ class GPResidual:
         n_active: int = 50,
         params: dict | list[dict] | None = None,
         param_bounds: dict | list[dict] | None = None,
-        prior_mean=None,
+        prior_mean: RigidBodyMean | None = None,
         **gp_kwargs,
     ) -> None:
         features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
@@ -118,19 +117,18 @@ class GPResidual:
         the prior mean's, if any, else zero, and the std is zero.
         """
         if not self._has_data:
-            if self.prior_mean is not None:
-                return self.prior_mean.predict_one(q, dq, v), np.zeros(self.nv)
-            return np.zeros(self.nv), np.zeros(self.nv)
-        x = self._map(q, dq, v)
-        if not self._online:  # fitted offline: all joints in one stacked evaluation
+            mean, std = np.zeros(self.nv), np.zeros(self.nv)
+        elif not self._online:  # fitted offline: all joints in one stacked evaluation
             if self._stacked is None:
                 self._stacked = StackedPredictor(self.gps)
-            mean, std = self._stacked.predict_one(x)
+            mean, std = self._stacked.predict_one(self._map(q, dq, v))
+            mean += self.offset
         else:
+            x = self._map(q, dq, v)
             mean, std = np.empty(self.nv), np.empty(self.nv)
             for j, gp in enumerate(self.gps):
                 mean[j], std[j] = gp.predict_one(x)
-        mean += self.offset
+            mean += self.offset
         if self.prior_mean is not None:
             mean += self.prior_mean.predict_one(q, dq, v)
         return mean, std
