@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import InputError, NumericalError
+from ..errors import NumericalError
 from . import hyper
 from ._threads import blas_limit
 from .worker import Worker, shared_worker
@@ -114,7 +113,7 @@ class Reoptimizer:
     """One model's re-optimisations: runs, submits and applies jobs under its mode.
 
     ``inline`` runs a job at once (:meth:`run_inline`, errors propagate). ``deferred`` and
-    ``background`` :meth:`submit` a job at update n; :meth:`apply_due` at a later update hands
+    ``background`` :meth:`submit` a job at update n; :meth:`take_due` at a later update hands
     the result to the model, exactly at n + ``delay`` (``deferred``) or at the first update at
     or after it at which the worker is done (``background``; never blocking). The model applies
     a result inside one of its updates, so a reader of the model in the same thread (a control
@@ -172,38 +171,36 @@ class Reoptimizer:
         except Exception as exc:  # noqa: BLE001 - no worker: count it, keep learning
             self.failed(exc)
 
-    def apply_due(self, n: int, apply: Callable[[dict], None]) -> bool:
-        """At update ``n``, pass a finished, due result to ``apply(params)`` (which must leave
-        the model unchanged if it raises :class:`NumericalError` or :class:`InputError`; such a
-        failure is counted); returns whether ``apply`` was called."""
+    def take_due(self, n: int) -> tuple[dict, int] | None:
+        """At update ``n``, a finished result that is due, as ``(params, planned update)``
+        (the model then applies it and reports :meth:`applied` or :meth:`failed`); None when
+        there is none (a job that failed is counted here)."""
         p = self._pending
         if p is None or n < p.due:
-            return False
+            return None
         outcome = p.outcome
         if p.worker is not None:
             done = p.worker.result(p.job_id)
             if done is None:
-                return False
+                return None
             ok, value = done
             outcome = value if ok else _WorkerError(value)
         self._pending = None
         if isinstance(outcome, Exception):
             self.failed(outcome)
-            return False
+            return None
         params, seconds = outcome
         self.stats.seconds.append(seconds)
-        try:
-            apply(params)
-        except (NumericalError, InputError) as exc:
-            self.failed(exc)
-            return True
+        return params, p.due
+
+    def applied(self, n: int, planned: int) -> None:
+        """Count a result applied at update ``n`` that was planned for update ``planned``."""
         self.stats.applied += 1
-        self.stats.late.append(n - p.due)
-        return True
+        self.stats.late.append(n - planned)
 
     def wait(self, timeout: float | None = None) -> bool:
         """Block until a job running in the worker is done (tests, the end of a run); the result
-        is still applied by :meth:`apply_due`. Returns whether nothing is left running."""
+        is still handed out by :meth:`take_due`. Returns whether nothing is left running."""
         p = self._pending
         return p is None or p.worker is None or p.worker.wait(p.job_id, timeout)
 

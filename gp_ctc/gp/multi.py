@@ -154,6 +154,11 @@ class MultiOutputSparseGP:
         self._predictor = None
         return self.models_[k].finish_update(stages)
 
+    def output_pending(self, k: int) -> bool:
+        """Whether output ``k`` has an unfinished update (:attr:`SparseGP.update_pending_`)."""
+        self._output(k)
+        return self.models_[k].update_pending_
+
     def _output(self, k: int) -> None:
         """Raise unless output ``k`` exists."""
         self._check()

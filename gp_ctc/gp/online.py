@@ -3,28 +3,41 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from scipy.linalg import lapack
 
-from .kernel import rbf_point
-from .linalg import CholeskyError, chol_append, chol_delete, chol_rank1, solve_lower
+from .kernel import rbf, rbf_point
+from .linalg import (
+    CholeskyError,
+    chol_append,
+    chol_delete,
+    chol_lowrank,
+    chol_rank1,
+    safe_cholesky,
+    solve_lower,
+)
 from .options import MIN_COND_VAR
-from .posterior import Posterior, posterior_factors
+from .posterior import Posterior
 from .selection import deletion_scores
+
+T = TypeVar("T")
 
 __all__ = [
     "OnlineState",
     "Pushed",
     "active_deletion_scores",
+    "drain",
     "empty_state",
     "online_add",
-    "online_evict",
     "online_finish",
+    "online_finish_work",
     "online_step",
     "refactor",
+    "refactor_work",
     "state_from_data",
     "state_posterior",
 ]
@@ -38,9 +51,10 @@ class OnlineState:
     ``K_uf = K_{I,W}`` (m, w, in a row buffer), ``b = K_uf y_W``, ``L = chol(K_I + jitter I)`` and
     ``L_A = chol(s2 (K_I + jitter I) + K_uf K_uf^T)``, all maintained without refactorising:
 
-    * a new window point is a rank-one update of ``L_A`` (and, when the window is full, the
-      evicted point a rank-one downdate): :func:`~gp_ctc.gp.linalg.chol_rank1`, O(m^2) work plus
-      one m x m matrix product;
+    * a new window point is a rank-one update of ``L_A``; once the window is full, the new point
+      in and the oldest out are one rank-two modification
+      (:func:`~gp_ctc.gp.linalg.chol_lowrank`): O(m^2 r) work, one m x m Cholesky and one
+      m x m matrix product;
     * inserting an active point appends a row/column to ``L`` and ``L_A``, O(w m);
     * deleting an active point removes a row/column (a rank-one update of the trailing block)
       plus an O(w m) copy of ``K_uf``.
@@ -88,21 +102,66 @@ def empty_state(d: int, params: dict, window: int) -> OnlineState:
 
 def refactor(st: OnlineState, params: dict | None = None) -> None:
     """Recompute every factor from scratch (after re-optimisation or a failed downdate)."""
-    if params is not None:
-        st.lengthscales = np.asarray(params["lengthscales"], float).copy()
-        st.signal_var, st.noise_var = float(params["signal_var"]), float(params["noise_var"])
-    p = {"lengthscales": st.lengthscales, "signal_var": st.signal_var, "noise_var": st.noise_var}
-    m = len(st.ya)
-    st.Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), len(st.yw)))
+    drain(refactor_work(st, params))
+
+
+def refactor_work(st: OnlineState, params: dict | None = None,
+                  chunk: int | None = None) -> Generator[None, None, None]:
+    """:func:`refactor` as a sequence of stages (a generator: one stage per ``next``).
+
+    With ``chunk`` the kernel between the active set and the window is computed ``chunk``
+    window points per stage (after a first stage for ``K_I`` and its factor, before two last
+    ones: ``M`` and its factor; ``L_A``, ``b`` and ``alpha``); None does everything in one
+    stage. The state is only
+    written in the last stage, so in between it is the old, consistent model, and a
+    factorisation that fails (``CholeskyError``) leaves it unchanged. Nothing else may change
+    the state until the generator is exhausted.
+    """
+    if params is None:
+        ls, sf2, sn2 = st.lengthscales, st.signal_var, st.noise_var
+    else:
+        ls = np.asarray(params["lengthscales"], float).copy()
+        sf2, sn2 = float(params["signal_var"]), float(params["noise_var"])
+    m, w = len(st.ya), len(st.yw)
+    Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), w))
     if m == 0:
-        st.L, st.LA, st.b, st.alpha, st.jitter = (np.zeros((0, 0)), np.zeros((0, 0)),
-                                                  np.zeros(0), np.zeros(0), 0.0)
+        _commit(st, (ls, sf2, sn2), Kbuf, np.zeros((0, 0)), 0.0, np.zeros((0, 0)), np.zeros(0))
         return
-    f = posterior_factors(st.Xw[st.valid], st.yw[st.valid], st.Xa, p)
-    st.Kbuf[:m, st.valid] = f.Kuf
-    st.L, st.jitter, st.LA = f.L, f.jitter, f.L @ f.LM
-    st.b = st.Kbuf[:m] @ st.yw
-    _refresh_alpha(st)
+    L, jitter = safe_cholesky(rbf(st.Xa, st.Xa, ls, sf2))
+    cols = np.flatnonzero(st.valid)
+    step = len(cols) if chunk is None else max(1, int(chunk))
+    V = np.empty((m, len(cols)))
+    for start in range(0, len(cols), step):
+        if chunk is not None:
+            yield
+        part = cols[start : start + step]
+        Kbuf[:m, part] = Kuf = rbf(st.Xa, st.Xw[part], ls, sf2)
+        V[:, start : start + step] = solve_lower(L, Kuf)
+    if chunk is not None:
+        yield
+    M = V @ V.T
+    M[np.diag_indices_from(M)] += sn2
+    LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")
+    if chunk is not None:
+        yield
+    _commit(st, (ls, sf2, sn2), Kbuf, L, jitter, L @ LM, Kbuf[:m] @ st.yw)
+
+
+def _commit(st: OnlineState, params: tuple, Kbuf: np.ndarray, L: np.ndarray, jitter: float,
+            LA: np.ndarray, b: np.ndarray) -> None:
+    """Write a refactorisation's results (``alpha`` first: its failure changes nothing)."""
+    alpha = _solve_A(LA, b)
+    st.lengthscales, st.signal_var, st.noise_var = params
+    st.Kbuf, st.L, st.jitter, st.LA, st.b, st.alpha = Kbuf, L, jitter, LA, b, alpha
+
+
+def drain(work: Generator[None, None, T]) -> T:
+    """Run every remaining stage of ``work``; returns its result."""
+    while True:
+        try:
+            next(work)
+        except StopIteration as stop:
+            return stop.value
 
 
 def state_from_data(
@@ -140,56 +199,61 @@ def state_from_data(
 
 def _refresh_alpha(st: OnlineState) -> None:
     """``alpha = A^-1 b`` from the factor ``L_A``."""
-    if len(st.b) == 0:
-        st.alpha = np.zeros(0)
-        return
-    st.alpha, info = lapack.dpotrs(st.LA, st.b, lower=1)
+    st.alpha = _solve_A(st.LA, st.b)
+
+
+def _solve_A(LA: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 b`` from the factor ``L_A`` of ``A``."""
+    if len(b) == 0:
+        return np.zeros(0)
+    if LA.flags.c_contiguous:  # its Fortran-ordered transpose, an upper factor: no copy
+        alpha, info = lapack.dpotrs(LA.T, b, lower=0)
+    else:
+        alpha, info = lapack.dpotrs(LA, b, lower=1)
     if info != 0:
         raise CholeskyError(f"dpotrs failed (info={info})")
+    return alpha
 
 
-def _add(st: OnlineState, k: np.ndarray, y: float) -> bool:
-    """Rank-one update of ``L_A`` and ``b`` with a new window point's kernel column
-    ``k = k_I(x)`` (the window's oldest point stays in them until :func:`_evict`); returns
-    whether the update succeeded (else the factors are rebuilt at the eviction)."""
-    if not len(k):
-        return True
-    try:
-        st.LA = chol_rank1(st.LA, k, 1.0)
-        ok = True
-    except CholeskyError:
-        ok = False
-    st.b = st.b + k * y
-    return ok
+_SLIDE = np.array([1.0, -1.0])  # the new point in, the oldest out
 
 
-def _evict(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray, ok: bool) -> None:
-    """Second half of adding ``(x, y)`` (after :func:`_add`): evict the oldest point if the
-    window is full (a rank-one downdate) and store the new one in its slot."""
+def _slide(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
+    """The point ``(x, y)`` with kernel column ``k = k_I(x)`` enters the window; when the window
+    is full the oldest point leaves it in the same step: one rank-two modification of ``L_A``
+    (:func:`~gp_ctc.gp.linalg.chol_lowrank`; rank one while the window fills) and of ``b``.
+    A modification that fails (the downdate lost its digits) rebuilds the factors."""
     slot, m = st.head, len(k)
     full = st.count == len(st.yw)
+    ok = True
     if m:
-        old = st.Kbuf[:m, slot]
-        if ok and full:
-            try:
-                st.LA = chol_rank1(st.LA, old, -1.0)
-            except CholeskyError:
-                ok = False
-        st.b = st.b - (old * st.yw[slot] if full else 0.0)
+        try:
+            if full:
+                Z = np.empty((m, 2))
+                Z[:, 0], Z[:, 1] = k, st.Kbuf[:m, slot]
+                st.LA = chol_lowrank(st.LA, Z, _SLIDE)
+                st.b = st.b + (k * y - Z[:, 1] * st.yw[slot])
+            else:
+                st.LA = chol_rank1(st.LA, k, 1.0)
+                st.b = st.b + k * y
+        except CholeskyError:
+            ok = False
+            st.b = st.b + k * y - (st.Kbuf[:m, slot] * st.yw[slot] if full else 0.0)
         st.Kbuf[:m, slot] = k
     st.Xw[slot], st.yw[slot], st.valid[slot] = x, y, True
     st.head = (slot + 1) % len(st.yw)
     st.count = min(st.count + 1, len(st.yw))
-    if m and not ok:
+    if not ok:
         refactor(st)
 
 
-def _insert(
+def _insert_work(
     st: OnlineState, x: np.ndarray, y: float, kI: np.ndarray, l_row: np.ndarray, idx: int,
     min_cond_var: float,
-) -> bool:
+) -> Generator[None, None, bool]:
     """Make the (already windowed) point ``x`` (with ``kI = k_I(x)``, ``l_row = L^-1 kI``)
-    active; False if it is (near-)redundant."""
+    active; returns False if it is (near-)redundant. Two stages: the point's kernel row over
+    the window; the factors' new rows and the state's update."""
     sf2, sn2 = st.signal_var, st.noise_var
     m = len(kI)
     kjj = sf2 + st.jitter
@@ -197,8 +261,10 @@ def _insert(
         return False
     kW = rbf_point(x, st.Xw, st.lengthscales, sf2)
     kW[~st.valid] = 0.0
+    cross, corner = st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj
+    yield
     try:
-        LA = chol_append(st.LA, st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj)
+        LA = chol_append(st.LA, cross, corner)
         L = chol_append(st.L, kI, kjj, l_row)
     except CholeskyError:
         # the Schur complement of A lost all its digits to cancellation (very long lengthscales
@@ -222,10 +288,14 @@ def _append_point(st: OnlineState, x: np.ndarray, y: float, idx: int) -> None:
     st.ids = np.append(st.ids, np.int64(idx))
 
 
-def _delete(st: OnlineState, i: int) -> None:
-    """Remove active point ``i`` with Cholesky downdates of ``L`` and ``L_A``."""
+def _delete_work(st: OnlineState) -> Generator[None, None, None]:
+    """Remove the active point with the smallest eq.-28 score, with Cholesky downdates of ``L``
+    and ``L_A``; two stages (the state changes in the second)."""
+    i = int(np.argmin(active_deletion_scores(st)))
+    L = chol_delete(st.L, i)
+    yield
     m = len(st.ya)
-    st.L, st.LA = chol_delete(st.L, i), chol_delete(st.LA, i)
+    st.L, st.LA = L, chol_delete(st.LA, i)
     st.Kbuf[i : m - 1] = st.Kbuf[i + 1 : m]
     st.b, st.Xa, st.ya, st.ids = (np.concatenate([a[:i], a[i + 1 :]])
                                   for a in (st.b, st.Xa, st.ya, st.ids))
@@ -238,39 +308,23 @@ def active_deletion_scores(st: OnlineState) -> np.ndarray:
 
 
 class Pushed(NamedTuple):
-    """A point on its way into the window whose active-set decision is still to come."""
+    """A point that has entered the window and whose active-set decision is still to come."""
 
     x: np.ndarray  # (d,)
     y: float
     k: np.ndarray  # (m,) k_I(x) under the active set before the point came
     err: float  # |y - mu(x)| under the model before the point came
     idx: int  # global index of the point
-    ok: bool  # the rank-one update of L_A succeeded
-    evicted: bool  # the window's oldest point has made room (the point is in the window)
 
 
-def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int,
-               refresh: bool = False) -> Pushed:
-    """First stage of :func:`online_step`: a rank-one update of ``L_A`` with the point (the
-    window's oldest point stays until :func:`online_evict`). With ``refresh`` the weights
-    ``alpha`` are brought up to date, so that the state is a consistent model of the window
-    plus the point until the next stage (the last stage recomputes them anyway: the finished
-    state is the same either way)."""
+def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
+    """First part of :func:`online_step`: the point's prediction error under the current model,
+    and its entry into the window (:func:`_slide`). ``alpha`` is left stale until
+    :func:`online_finish` (which recomputes it)."""
     k = rbf_point(x, st.Xa, st.lengthscales, st.signal_var)
     err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
-    ok = _add(st, k, y)
-    if refresh:
-        _refresh_alpha(st)
-    return Pushed(x, y, k, err, idx, ok, False)
-
-
-def online_evict(st: OnlineState, pushed: Pushed, refresh: bool = False) -> Pushed:
-    """Second stage: the window's oldest point makes room (a rank-one downdate) and the point
-    takes its slot; ``refresh`` as in :func:`online_add`."""
-    _evict(st, pushed.x, pushed.y, pushed.k, pushed.ok)
-    if refresh:
-        _refresh_alpha(st)
-    return pushed._replace(evicted=True)
+    _slide(st, x, y, k)
+    return Pushed(x, y, k, err, idx)
 
 
 def online_finish(
@@ -281,21 +335,36 @@ def online_finish(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> bool:
-    """Last stage of :func:`online_step` (after :func:`online_evict`, done here if it was not):
-    the insertion of the point into the active set (and a deletion above ``budget``); returns
-    whether it was inserted."""
-    if not pushed.evicted:
-        pushed = online_evict(st, pushed)
-    x, y, k, err, idx = pushed[:5]
+    """Second part of :func:`online_step` (after :func:`online_add`): the insertion of the
+    point into the active set (and a deletion above ``budget``); returns whether it was
+    inserted."""
+    return drain(online_finish_work(st, pushed, budget, threshold, min_cond_var, novelty))
+
+
+def online_finish_work(
+    st: OnlineState,
+    pushed: Pushed,
+    budget: int,
+    threshold: float,
+    min_cond_var: float = MIN_COND_VAR,
+    novelty: float = 0.0,
+) -> Generator[None, None, bool]:
+    """:func:`online_finish` in stages (a generator returning whether the point was inserted):
+    the decision; the insertion, if any, in two stages of its own; the deletion above
+    ``budget``, if any, in two more. Between stages the state is a consistent model."""
+    x, y, k, err, idx = pushed
     inserted = False
     l_row = solve_lower(st.L, k) if novelty > 0.0 and len(k) else None
     novel = l_row is not None and _conditional_var(st, l_row) > novelty * st.signal_var
     if novel or err > threshold * math.sqrt(st.noise_var):
         l_row = solve_lower(st.L, k) if l_row is None else l_row
-        inserted = _insert(st, x, y, k, l_row, idx, min_cond_var)
+        _refresh_alpha(st)  # a consistent model until the insertion's stages
+        yield
+        inserted = yield from _insert_work(st, x, y, k, l_row, idx, min_cond_var)
         if inserted and len(st.ya) > budget:
             _refresh_alpha(st)
-            _delete(st, int(np.argmin(active_deletion_scores(st))))
+            yield
+            yield from _delete_work(st)
     _refresh_alpha(st)
     return inserted
 
@@ -310,8 +379,8 @@ def online_step(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> bool:
-    """One online update (the stages :func:`online_add`, :func:`online_evict` and
-    :func:`online_finish`); returns whether ``x`` became active.
+    """One online update (:func:`online_add`, then :func:`online_finish`); returns whether ``x``
+    became active.
 
     The point enters the window; it is inserted when the set is empty or
     ``|y - mu(x)| > threshold * sqrt(noise_var)`` (the ME criterion, eq. 27), or, with

@@ -109,7 +109,7 @@ class SparseGP(OnlineUpdates):
         self._post, self._tail = st.posterior, st.tail
         self._online: OnlineState | None = copy.deepcopy(st.online)
         self._predictor: PointPredictor | None = None
-        self._pushed = None  # the second half of an unfinished update
+        self._work = None  # the stages left of an unfinished update (a generator)
         self._user_bounds: list | None = None  # param_bounds in log space, once converted
         old = getattr(self, "_reopt", None)
         if old is not None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import copy
+import itertools
 import math
+from collections.abc import Generator
 
 import numpy as np
 
@@ -12,17 +14,34 @@ from . import hyper
 from ._checks import check_point
 from .background import ReoptimizeJob, ReoptimizeStats
 from .fitting import search_bounds
-from .online import empty_state, online_add, online_evict, online_finish, refactor, state_from_data
+from .online import (
+    empty_state,
+    online_add,
+    online_finish_work,
+    refactor,
+    refactor_work,
+    state_from_data,
+)
 
-__all__ = ["UPDATE_STAGES", "OnlineUpdates"]
+__all__ = ["REFACTOR_CHUNK", "UPDATE_STAGES", "OnlineUpdates"]
 
-UPDATE_STAGES = 3
-"""Stages of one :meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>` (``finish=False`` does
-the first, :meth:`~gp_ctc.gp.SparseGP.finish_update` the others)."""
+UPDATE_STAGES = 1
+"""Stages of an ordinary :meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>`: the point's entry
+into the window (a rank-two modification of the window factor as the oldest point leaves) with
+the active-set decision, ~50 µs at 50 active points. An insertion, a deletion, a re-optimisation's submission
+and each :data:`REFACTOR_CHUNK` window points of a refactorisation add one each."""
+
+REFACTOR_CHUNK = 50
+"""Window points per stage of a staged refactorisation (the kernel block and its triangular
+solve, ~40 µs for 50 active points of 8 inputs)."""
 
 
 class OnlineUpdates:
-    """The online half of :class:`~gp_ctc.gp.SparseGP` (a mixin on its attributes)."""
+    """The online half of :class:`~gp_ctc.gp.SparseGP` (a mixin on its attributes).
+
+    An update is a generator of stages (``self._work``): :meth:`update` runs the first,
+    :meth:`finish_update` the others, so that a control loop can bound its work per step.
+    """
 
     def update(self, x, y, finish: bool = True) -> bool:
         """Online update with one point (works on fitted and never-fitted models).
@@ -37,14 +56,16 @@ class OnlineUpdates:
         Args:
             x: Input, shape (d,).
             y: Target (scalar).
-            finish: False does only the first of the update's :data:`UPDATE_STAGES` stages
-                (a rank-one update of the window factor) and leaves the others, each a few tens
-                of microseconds (the oldest point's downdate; the active-set decision with the
-                re-optimisation schedule and periodic refactorisation), to
-                :meth:`finish_update`, so that a control loop can spread one update over
-                several steps. In between the model is a consistent one of the data so far;
-                the finished model is the same. The next :meth:`update` (and
-                :meth:`set_params`, :meth:`state`) finishes a pending one first.
+            finish: False does only the first of the update's stages (the point's entry into
+                the window with the active-set decision: all of an ordinary update) and leaves
+                the others to :meth:`finish_update`, so that a control loop can spread one
+                update over several steps: an insertion, a deletion, a re-optimisation's
+                submission, and a refactorisation (applying a re-optimisation, or the periodic
+                one) in stages of :data:`REFACTOR_CHUNK` window points; each up to ~0.1 ms
+                (:attr:`update_pending_` says whether any are left). In between the model is
+                a consistent one of the data so far; the finished model is the same up to
+                rounding. The next :meth:`update` (and :meth:`set_params`, :meth:`state`)
+                finishes a pending one first.
 
         Returns:
             True if the point was inserted into the active set (False while unfinished).
@@ -58,32 +79,53 @@ class OnlineUpdates:
         self.finish_update()
         if self._online is None:
             self._start_online()
-        self._pushed = online_add(self._online, x, y, self._n_seen, refresh=not finish)
+        self._work = self._update_work(x, y, self._n_seen, staged=not finish)
         self._n_seen += 1
         self._n_updates += 1
-        self._predictor = None
-        return self.finish_update() if finish else False
+        return self.finish_update(None if finish else 1)
 
     def finish_update(self, stages: int | None = None) -> bool:
         """Do the next ``stages`` stages (None: all) of an ``update(x, y, finish=False)``;
         returns whether the point was inserted (False until the last stage, or when no update
         is unfinished)."""
-        pushed, opts = self._pushed, self.online
-        if pushed is None:
+        work = self._work
+        if work is None:
             return False
         self._predictor = None
-        if not pushed.evicted:
-            last = stages is not None and stages <= 1
-            pushed = self._pushed = online_evict(self._online, pushed, refresh=last)
-            if last:
-                return False
-        self._pushed = None
+        try:
+            for _ in itertools.repeat(None) if stages is None else range(stages):
+                next(work)
+        except StopIteration as stop:
+            self._work = None
+            return bool(stop.value)
+        except BaseException:
+            self._work = None
+            raise
+        return False
+
+    @property
+    def update_pending_(self) -> bool:
+        """Whether an ``update(x, y, finish=False)`` has stages left."""
+        return self._work is not None
+
+    def _update_work(self, x: np.ndarray, y: float, idx: int,
+                     staged: bool) -> Generator[None, None, bool]:
+        """The stages of one update; returns whether the point was inserted."""
+        st, opts = self._online, self.online
+        pushed = online_add(st, x, y, idx)
         budget = opts.window if self.n_active is None else self.n_active
-        inserted = online_finish(self._online, pushed, budget, opts.insert_threshold,
-                                 opts.min_cond_var, opts.novelty_threshold)
-        if not self._maybe_reoptimize() and self._scheduled(opts.refactor_every):
-            refactor(self._online)
+        inserted = yield from online_finish_work(st, pushed, budget, opts.insert_threshold,
+                                                 opts.min_cond_var, opts.novelty_threshold)
+        rebuilt = yield from self._reoptimize_work(staged)
+        if not rebuilt and self._scheduled(opts.refactor_every):
+            yield from self._refactor_work(None, staged)
         return inserted
+
+    def _refactor_work(self, params: dict | None, staged: bool) -> Generator[None, None, None]:
+        """A refactorisation, in stages if ``staged`` (starting with a stage of its own)."""
+        if staged:
+            yield
+        yield from refactor_work(self._online, params, REFACTOR_CHUNK if staged else None)
 
     def _scheduled(self, every: int) -> bool:
         """Whether periodic work every ``every`` updates (0 = never) falls on this update."""
@@ -106,15 +148,17 @@ class OnlineUpdates:
             self._auto_params = True
         self._online = empty_state(self.d_, self.params_, window)
 
-    def _maybe_reoptimize(self) -> bool:
+    def _reoptimize_work(self, staged: bool) -> Generator[None, None, bool]:
         """Apply a finished re-optimisation, initialise (auto mode) or re-optimise when due;
         returns whether the factors were rebuilt."""
         st, reopt = self._online, self._reopt
-        rebuilt = reopt.mode != "inline" and reopt.apply_due(self._n_updates, self.set_params)
+        rebuilt = reopt.mode != "inline" and (yield from self._apply_due_work(staged))
         due = self.optimize and self._scheduled(self.online.reoptimize_every)
         auto = self._auto_params and st.count >= self.online.min_auto_points
         if not due and not auto:
             return rebuilt
+        if staged:
+            yield  # the job's set-up and submission (~0.2 ms) in a stage of its own
         Xw, yw = self.window_
         params = hyper.init_params(Xw, yw) if auto else self.params_
         self._auto_params = False
@@ -130,8 +174,28 @@ class OnlineUpdates:
             rebuilt = True
         if reopt.mode != "inline" and job is not None:
             reopt.submit(self._n_updates, job)
-            rebuilt = reopt.apply_due(self._n_updates, self.set_params) or rebuilt  # delay 0
+            rebuilt = (yield from self._apply_due_work(staged)) or rebuilt  # delay 0
         return rebuilt
+
+    def _apply_due_work(self, staged: bool) -> Generator[None, None, bool]:
+        """Swap in a finished re-optimisation that is due (its refactorisation in stages if
+        ``staged``); returns whether it was applied. A result that cannot be applied is
+        counted as a failure and changes nothing."""
+        reopt = self._reopt
+        due = reopt.take_due(self._n_updates)
+        if due is None:
+            return False
+        params, planned = due
+        try:
+            params = hyper.check_params(params, self.d_)
+            yield from self._refactor_work(params, staged)
+        except (NumericalError, InputError) as exc:
+            reopt.failed(exc)
+            return False
+        self.params_, self._auto_params = params, False
+        self._predictor = None
+        reopt.applied(self._n_updates, planned)
+        return True
 
     def _search_bounds(self, Xw: np.ndarray, yw: np.ndarray) -> list[tuple[float, float]]:
         """The optimisation bounds for the window (user bounds converted once: ~0.1 ms)."""
@@ -157,12 +221,8 @@ class OnlineUpdates:
             if self.d_ is None:
                 raise RuntimeError("SparseGP has no data: call fit(X, y) or update(x, y) first")
             self._start_online()
-        params, old = hyper.check_params(params, self.d_), self.params_
-        try:
-            refactor(self._online, params)
-        except NumericalError:
-            refactor(self._online, old)
-            raise
+        params = hyper.check_params(params, self.d_)
+        refactor(self._online, params)  # leaves the state as it was if it fails
         self.params_, self._auto_params = params, False
         self._predictor = None
 

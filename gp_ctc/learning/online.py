@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
+import math
+from collections import deque
 from collections.abc import Iterator
 
 import numpy as np
@@ -34,11 +36,17 @@ class _OnlineLearner:
     With ideal sensing (the report's setting) a sample is the exact state plus Gaussian noise
     (``q_noise``, ``dq_noise``, ``ddq_noise``). With encoder sensing the positions and torques go
     through a fixed-lag Savitzky–Golay smoother: the target for step k − L is formed at step k.
-    With ``spread`` (``joints`` or ``stages``) a sample's learning work is spread evenly over
-    the steps until the next sample: one joint's GP update at a time, or each joint's update in
-    its stages (``UPDATE_STAGES``: window update, window downdate, active-set decision with any
-    re-optimisation work). The GPs end up the same; each joint learns the sample a few steps
-    later.
+
+    With ``spread`` (``joints`` or ``stages``) the learning work is a queue of items, one
+    joint's whole GP update (``joints``) or one stage of it (``stages``: the window update with
+    the active-set decision, and when they occur an insertion, a deletion, a re-optimisation's
+    submission, a refactorisation in chunks; ``SparseGP.update``). Each
+    control step does ⌈backlog / online_update_every⌉ items, the backlog counting the updates
+    not yet started at the mean number of items an update has taken so far: the work of one
+    sample is spread over the steps until the next, and an occasional long update (a refactorisation)
+    spills over into the next period instead of stalling one step. The order of the work, and
+    so the models, depend only on the step count, never on the clock. The GPs end up the same
+    (up to rounding); each joint learns a sample a few steps later.
     """
 
     def __init__(self, arms: ArmPair, residual: GPResidual, opts: LearningOptions, seed: int,
@@ -48,10 +56,11 @@ class _OnlineLearner:
         self.noise = np.array([opts.q_noise, opts.dq_noise, opts.ddq_noise])
         self.smoother = FixedLagSmoother(arms.nominal.nv, dt, opts.half_window)
         self.updates = self.inserted = 0
-        self.spread, self._stages = spread != "off", UPDATE_STAGES if spread == "stages" else 1
-        self._sample_y: tuple | None = None  # (q, dq, ddq, y) of the sample being learned
-        self._work: list[tuple[int, int]] = []  # its (joint, stage) steps, in order
-        self._done = self._steps = 0  # work done, control steps since the sample
+        self.spread, self.staged = spread != "off", spread == "stages"
+        self._queue: deque[tuple[int, tuple]] = deque()  # (joint, sample) updates not started
+        self._current: int | None = None  # the joint whose staged update is under way
+        self.items = self.most_items = 0  # work items done; the most in one step
+        self._started = 0  # updates started
 
     def __call__(self, k: int, m: Measurement) -> None:
         sample = self._sample(k, m)
@@ -62,48 +71,48 @@ class _OnlineLearner:
             if not self.spread:
                 self.inserted += self.residual.update(q, dq, ddq, y)
                 return
-            self.flush()  # a sample comes every online_update_every steps: nothing is left
-            self._sample_y = (q, dq, ddq, y)
-            self._work = [(j, stage) for j in range(len(y)) for stage in range(self._stages)]
-            self._done = self._steps = 0
-        if self._done < len(self._work):
-            self._do(_work_done_after(self._steps, len(self._work), self.opts.online_update_every))
-            self._steps += 1
+            self._queue.extend((j, (q, dq, ddq, y)) for j in range(len(y)))
+        if self.spread:
+            items = -(-self._backlog() // self.opts.online_update_every)  # ceil
+            for _ in range(items):
+                self._do_item()
+            self.most_items = max(self.most_items, items)
 
     def _sample(self, k: int, m: Measurement) -> tuple | None:
         """The (q, q̇, q̈, τ) to learn from at step k, if any."""
+        every = self.opts.online_update_every
         if m.ddq is None:  # encoder sensing: the smoothed sample of step k - L
-            sample = self.smoother.push(m.q, m.tau)
-            if sample is None or (k - self.smoother.lag) % self.opts.online_update_every:
-                return None
-            return sample
-        if k % self.opts.online_update_every:
+            return self.smoother.push(m.q, m.tau, estimate=(k - self.smoother.lag) % every == 0)
+        if k % every:
             return None
         nq, ndq, nddq = self.noise[:, None] * self.rng.standard_normal((3, m.q.shape[0]))
         return m.q + nq, m.dq + ndq, m.ddq + nddq, m.tau
 
-    def _do(self, end: int) -> None:
-        """The current sample's work up to item ``end``."""
-        for joint, stage in self._work[self._done : end]:
-            if stage == 0:
-                finish = self._stages == 1
-                self.inserted += self.residual.update(*self._sample_y, joints=[joint],
-                                                      finish=finish)
-            else:
-                self.inserted += self.residual.finish_update([joint], stages=1)
-        self._done = max(self._done, end)
+    def _backlog(self) -> int:
+        """The work items left: the updates not started at the mean number of items an update
+        has taken so far (at least ``UPDATE_STAGES``), plus one for the update under way."""
+        per_update = max(UPDATE_STAGES, self.items / self._started) if self.staged and self._started else 1
+        return math.ceil(len(self._queue) * per_update) + (self._current is not None)
+
+    def _do_item(self) -> None:
+        """One work item: the next stage of the update under way, or the next update."""
+        residual, joint = self.residual, self._current
+        self.items += joint is not None or bool(self._queue)
+        if joint is not None:
+            self.inserted += residual.finish_update([joint], stages=1)
+            if not residual.update_pending(joint):
+                self._current = None
+        elif self._queue:
+            joint, sample = self._queue.popleft()
+            self._started += 1
+            self.inserted += residual.update(*sample, joints=[joint], finish=not self.staged)
+            if self.staged and residual.update_pending(joint):
+                self._current = joint
 
     def flush(self) -> None:
-        """Do the current sample's remaining work now."""
-        self._do(len(self._work))
-
-
-def _work_done_after(step: int, n: int, every: int) -> int:
-    """How many of a sample's ``n`` work items are done after its ``step``-th control step
-    (0: the step that formed the sample): item i belongs to step ``⌊i every / n⌋``, one step
-    later when there are fewer items than steps (the forming step has work of its own)."""
-    shift = 1 if n < every else 0
-    return sum(1 for i in range(n) if i * every // n + shift <= step)
+        """Do all the work left now."""
+        while self._queue or self._current is not None:
+            self._do_item()
 
 
 def online_result(
@@ -123,7 +132,7 @@ def online_result(
         reoptimize_every=opts.online_reoptimize_every, novelty_threshold=opts.online_novelty,
         reoptimize=opts.online_reoptimize, reoptimize_delay=opts.online_reoptimize_delay,
     )
-    spread = opts.online_spread or ("off" if opts.online_reoptimize == "inline" else "joints")
+    spread = opts.online_spread or ("off" if opts.online_reoptimize == "inline" else "stages")
     if spread not in SPREADS:
         raise InputError(f"unknown online_spread '{spread}'; choose from {SPREADS}")
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
@@ -150,6 +159,9 @@ def online_result(
     gp["online"] = {
         "updates": learner.updates,
         "insertions": learner.inserted,
+        "spread": spread,
+        "work_items": learner.items,
+        "most_items_per_step": learner.most_items,
         "rms_error_per_pass": [tracking_metrics(r)["rms_error"] for r in passes],
         "reoptimize": residual.reoptimization_summary(),
     }

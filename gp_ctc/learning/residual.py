@@ -146,6 +146,10 @@ class GPResidual:
         joints = range(self.nv) if joints is None else joints
         return sum(int(self.model.finish_output(j, stages)) for j in joints)
 
+    def update_pending(self, joint: int) -> bool:
+        """Whether this joint's GP has an unfinished update (``update(..., finish=False)``)."""
+        return self.model.output_pending(joint)
+
     # ------------------------------------------------------------------ prediction
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray

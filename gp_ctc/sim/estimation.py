@@ -108,25 +108,35 @@ class FixedLagSmoother:
         width = 2 * self.lag + 1
         self.coeffs = np.stack([savgol_coeffs(width, _POLYORDER, deriv=d, delta=dt, use="dot")
                                 for d in range(3)])  # (3, width)
-        self._q = np.zeros((width, self.nv))
-        self._tau = np.zeros((width, self.nv))
+        # each sample is written twice, at slot and slot + width, so that the last ``width``
+        # samples are always one contiguous block (no re-ordering copy in the control loop)
+        self._q = np.zeros((2 * width, self.nv))
+        self._tau = np.zeros((2 * width, self.nv))
         self._count = 0
 
-    def push(self, q_measured: np.ndarray, tau_measured: np.ndarray):
-        """Add the measurements of one step; return (q, q̇, q̈, τ) at k − L, or None for the first 2L.
+    def push(self, q_measured: np.ndarray, tau_measured: np.ndarray, estimate: bool = True):
+        """Add the measurements of one step; return (q, q̇, q̈, τ) at k − L, or None for the
+        first 2L (and whenever ``estimate`` is False: a step whose estimate is not needed
+        costs two row copies).
 
         Returns:
             None, or a tuple of four (nv,) arrays [rad, rad/s, rad/s², N m].
         """
-        width = self._q.shape[0]
+        width = self.coeffs.shape[1]
         slot = self._count % width
-        self._q[slot], self._tau[slot] = q_measured, tau_measured
+        self._q[slot] = self._q[slot + width] = q_measured
+        self._tau[slot] = self._tau[slot + width] = tau_measured
         self._count += 1
-        if self._count < width:
+        if not estimate or self._count < width:
             return None
-        order = (np.arange(width) + self._count) % width  # oldest first
-        q, dq, ddq = self.coeffs @ self._q[order]
-        return q, dq, ddq, self.coeffs[0] @ self._tau[order]
+        first = slot + 1  # the oldest of the last ``width`` samples
+        q, dq, ddq = self.coeffs @ self._q[first : first + width]
+        return q, dq, ddq, self.coeffs[0] @ self._tau[first : first + width]
+
+    @property
+    def count(self) -> int:
+        """Steps pushed so far."""
+        return self._count
 
 
 def smooth_log(q: np.ndarray, dt: float, half_window: int = DEFAULT_HALF_WINDOW):

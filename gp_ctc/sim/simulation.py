@@ -41,8 +41,10 @@ class Rollout:
             plant's acceleration under the held torque at t_k), each (N+1, nv).
         u: Applied torques [N m], (N+1, nv); the last one is computed but not applied.
         q_des, dq_des, ddq_des: Desired motion, each (N+1, nv).
-        step_ns: Time of the work inside each control period [ns], shape (N+1,): sensing,
-            estimation, control (GP prediction included) and the ``on_step`` hook (learning).
+        step_ns: Time of the robot computer's work inside each control period [ns], shape
+            (N+1,): state estimation, control (GP prediction included) and the ``on_step``
+            hook (learning); not the simulation of the sensors (noise, quantisation) or of
+            the plant.
         gp_std: Std of the learned residual torque at each step [N m], (N+1, nv), or None.
         gp_mean: Mean of the learned residual torque added at each step [N m], or None.
         q_meas: Encoder positions the sensors reported [rad], (N+1, nv), or None (ideal
@@ -186,11 +188,12 @@ def simulate(
     clock = time.perf_counter_ns
     for k in range(n + 1):
         Q[k], DQ[k] = q, v
-        t0 = clock()
         if estimator is None:
+            t0 = clock()
             q_seen, v_seen = q, v
         else:
-            Z[k] = z = reader.positions(q)
+            Z[k] = z = reader.positions(q)  # the simulated encoders: not the robot's work
+            t0 = clock()
             q_seen, v_seen = estimator.update(z)
             DQ_EST[k] = v_seen
         u = controller(q_seen, v_seen, q_des[k], dq_des[k], ddq_des[k])
@@ -201,13 +204,15 @@ def simulate(
             mean[k] = controller.last_mean  # type: ignore[attr-defined]
         a = plant.step(u, dt) if k < n else plant.acceleration(u)
         DDQ[k] = a
-        t1 = clock()
         if estimator is not None:
-            TAU[k] = tau = reader.torques(plant.applied_torque)
+            TAU[k] = tau = reader.torques(plant.applied_torque)  # the simulated torque sensors
+            t1 = clock()
             if on_step is not None:
                 on_step(k, Measurement(t[k], z, tau))
-        elif on_step is not None:
-            on_step(k, Measurement(t[k], q, plant.applied_torque, v, a))
+        else:
+            t1 = clock()
+            if on_step is not None:
+                on_step(k, Measurement(t[k], q, plant.applied_torque, v, a))
         step_ns[k] = step + clock() - t1
         if k == n:
             break

@@ -233,31 +233,35 @@ def test_a_script_exiting_with_work_pending_leaves_no_process(tmp_path):
 
 def test_staged_updates_give_the_same_model(data):
     """update(finish=False) plus finish_update one stage at a time ends in the model update()
-    makes (window evictions, insertions, deletions, refactorisations and deferred
-    re-optimisations included); in between the model predicts finite values. An unfinished
-    update is finished by the next update() or by state()."""
+    makes (window evictions, insertions, deletions, refactorisations in chunks and deferred
+    re-optimisations included), up to rounding; in between the model predicts finite values.
+    An unfinished update is finished by the next update() or by state()."""
     X, y, Xs = data
     whole, staged = _model("deferred"), _model("deferred")
-    inserted = []
+    inserted, stage_counts = [], []
     for n, (x, t) in enumerate(zip(X[:N], y[:N], strict=True), start=1):
         inserted.append(whole.update(x, t))
         if n % 4:
-            got = staged.update(x, t, finish=False)
-            for _ in range(UPDATE_STAGES - 1):
+            got, stages = staged.update(x, t, finish=False), 1
+            while staged.update_pending_:
                 assert np.all(np.isfinite(staged.predict(Xs, return_std=True)[1]))
                 got = staged.finish_update(stages=1) or got
+                stages += 1
             assert got == inserted[-1]
+            stage_counts.append(stages)
         elif n % 8:
             staged.update(x, t, finish=False)  # the next update finishes it
             continue
         else:
             staged.update(x, t, finish=False)
             staged.state()
-        np.testing.assert_array_equal(whole.predict(Xs), staged.predict(Xs))
-    assert staged.finish_update() is False  # nothing left
+        np.testing.assert_allclose(whole.predict(Xs), staged.predict(Xs), rtol=1e-9, atol=1e-12)
+    assert staged.finish_update() is False and not staged.update_pending_  # nothing left
     assert sum(inserted) > 5 and len(whole.active_) == whole.n_active  # deletions happened
     np.testing.assert_array_equal(whole.active_, staged.active_)
     assert whole.reoptimizations_.applied == staged.reoptimizations_.applied == 3
+    assert min(stage_counts) == UPDATE_STAGES  # an ordinary update
+    assert max(stage_counts) >= UPDATE_STAGES + 3  # a staged refactorisation: > 2 chunks more
 
 
 def test_schedule_offset_moves_the_periodic_work(data):

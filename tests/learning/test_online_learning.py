@@ -10,9 +10,9 @@ import pytest
 
 from gp_ctc.arms.pairs import load_arm_pair
 from gp_ctc.errors import InputError
-from gp_ctc.gp import UPDATE_STAGES, OnlineOptions
+from gp_ctc.gp import OnlineOptions
 from gp_ctc.gp import worker as wk
-from gp_ctc.learning.online import _OnlineLearner, _work_done_after
+from gp_ctc.learning.online import _OnlineLearner
 from gp_ctc.learning.options import LearningOptions, residual_prior
 from gp_ctc.learning.residual import GPResidual
 from gp_ctc.scenarios import RunConfig, run_scenario
@@ -64,7 +64,8 @@ def test_joint_schedules_are_staggered_off_the_control_thread(arms):
 
 def test_updates_spread_over_joints_and_stages_give_the_same_models(arms):
     """A sample learned joint by joint and stage by stage (as the spread learner does) leaves
-    the GPs of update(); before every joint has data the correction is zero."""
+    the GPs of update() (up to the rounding of refactorisations in chunks); before every joint
+    has data the correction is zero."""
     q, dq, ddq, y = _samples(260)
     whole, spread = _residual(arms, "deferred"), _residual(arms, "deferred")
     for i in range(len(y)):
@@ -72,13 +73,14 @@ def test_updates_spread_over_joints_and_stages_give_the_same_models(arms):
         n_spread = spread.update(q[i], dq[i], ddq[i], y[i], joints=[0], finish=False)
         if i == 0:  # joint 1 has not seen anything yet
             assert np.array_equal(spread.predict_step(q[i], dq[i], ddq[i])[0], np.zeros(2))
-        n_spread += spread.finish_update([0], stages=1) + spread.finish_update([0], stages=1)
+        while spread.update_pending(0):
+            n_spread += spread.finish_update([0], stages=1)
         n_spread += spread.update(q[i], dq[i], ddq[i], y[i], joints=[1], finish=False)
         n_spread += spread.finish_update([1])
-        assert n_spread == n_whole
+        assert n_spread == n_whole and not spread.update_pending(1)
         for a, b in zip(whole.predict_step(q[i], dq[i], ddq[i]),
                         spread.predict_step(q[i], dq[i], ddq[i]), strict=True):
-            np.testing.assert_array_equal(a, b)
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
     summary = spread.reoptimization_summary()
     assert summary["mode"] == "deferred" and summary["count"] == 12 and summary["failed"] == 0
     assert summary["late"] == [[0] * 6, [0] * 6] and summary["seconds_max"] > 0
@@ -98,40 +100,46 @@ class _CountingResidual:
         self.calls.append(("finish", tuple(joints), stages))
         return self.residual.finish_update(joints, stages)
 
+    def update_pending(self, joint):
+        return self.residual.update_pending(joint)
 
-@pytest.mark.parametrize(("spread", "per_step"), [("joints", 1), ("stages", 2)])
-def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, spread, per_step):
-    """Spread, each control step does at most ⌈items / every⌉ pieces of a sample's work (a
-    joint's update, or one of its stages), the sample's work is done before the next sample,
-    and the GPs equal those of the learner that does everything in the sample's step."""
+
+@pytest.mark.parametrize("spread", ["joints", "stages"])
+def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, spread):
+    """Spread, each control step does ⌈backlog / every⌉ work items (a joint's update, or one
+    stage of it). Here (random targets, a small budget) nearly every sample is inserted and
+    another point deleted, ~5 stages per update: ten items every five steps, done two or three
+    per step, never all in one; the backlog stays within two samples; and the GPs equal, up to rounding, those of the learner that does
+    everything in the sample's step (the same updates in the same order, only later)."""
     opts = LearningOptions()
-    q, dq, ddq, y = _samples(400, 1)
-    tau = y + np.array([arms.nominal.inverse_dynamics(q[i], dq[i], ddq[i]) for i in range(400)])
+    n = 400
+    q, dq, ddq, y = _samples(n, 1)
+    tau = y + np.array([arms.nominal.inverse_dynamics(q[i], dq[i], ddq[i]) for i in range(n)])
     plain_res, spread_res = _residual(arms, "deferred"), _residual(arms, "deferred")
     counting = _CountingResidual(spread_res)
     plain = _OnlineLearner(arms, plain_res, opts, 0, 1e-3)
     spreading = _OnlineLearner(arms, counting, opts, 0, 1e-3, spread=spread)
     plain.noise[:] = spreading.noise[:] = 0.0  # the same samples for both
-    per_sample = 2 * (UPDATE_STAGES if spread == "stages" else 1)
-    for k in range(400):
+    longest, busy_steps = 0, 0
+    for k in range(n):
         m = Measurement(k * 1e-3, q[k], tau[k], dq[k], ddq[k])
         before = len(counting.calls)
         plain(k, m)
         spreading(k, m)
-        assert len(counting.calls) - before <= per_step
-        if k % opts.online_update_every == opts.online_update_every - 1:  # sample done
-            assert spreading._done == len(spreading._work) == per_sample
-            for a, b in zip(plain_res.predict_step(q[k], dq[k], ddq[k]),
-                            spread_res.predict_step(q[k], dq[k], ddq[k]), strict=True):
-                np.testing.assert_array_equal(a, b)
+        done = len(counting.calls) - before
+        assert done <= (1 if spread == "joints" else 3)
+        busy_steps += done == 3
+        longest = max(longest, len(spreading._queue))
+    spreading.flush()
+    assert longest <= 2 * 2  # the backlog stays within two samples' updates
+    staged = [c for c in counting.calls if c[0] == "finish"]
+    assert (len(staged) > 0) == (spread == "stages")  # insertions and deletions in stages
     assert spreading.updates == plain.updates == 80 and spreading.inserted == plain.inserted > 0
-
-
-def test_a_sample_s_work_is_placed_evenly_after_the_step_that_forms_it():
-    """Fewer items than steps skip the forming step; more are spread from it on."""
-    assert [_work_done_after(s, 2, 5) for s in range(5)] == [0, 1, 1, 2, 2]
-    assert [_work_done_after(s, 6, 5) for s in range(5)] == [2, 3, 4, 5, 6]
-    assert [_work_done_after(s, 5, 5) for s in range(5)] == [1, 2, 3, 4, 5]
+    assert spreading.items == len(counting.calls)
+    assert busy_steps < 0.2 * n
+    for a, b in zip(plain_res.predict_step(q[-1], dq[-1], ddq[-1]),
+                    spread_res.predict_step(q[-1], dq[-1], ddq[-1]), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
 
 
 def test_gp_online_reports_its_re_optimisations(tmp_path, no_worker_left):
