@@ -89,8 +89,11 @@ def safe_cholesky(
         ``(L, jitter)`` with ``L @ L.T == A + jitter * I``, L of shape (m, m).
 
     Raises:
-        CholeskyError: If even the largest jitter does not make ``A`` positive definite.
+        CholeskyError: If ``A`` holds NaN or inf (LAPACK would return a NaN factor without
+            complaint), or if even the largest jitter does not make it positive definite.
     """
+    if not np.isfinite(A).all():
+        raise CholeskyError(f"{what} contains NaN or inf")
     L = _potrf(A)
     if L is not None:
         return L, 0.0
@@ -210,7 +213,8 @@ def chol_lowrank(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
         Lower factor of the modified matrix, shape (m, m).
 
     Raises:
-        CholeskyError: If the modified matrix is not (numerically) positive definite.
+        CholeskyError: If the modified matrix is not (numerically) positive definite, or not
+            finite.
     """
     m = L.shape[0]
     if m == 0:
@@ -219,7 +223,7 @@ def chol_lowrank(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
     C = (G * signs) @ G.T
     C.reshape(-1)[:: m + 1] += 1.0
     Lc, info = lapack.dpotrf(C.T, lower=1, clean=1)  # the Fortran-ordered view: no copy
-    if info != 0:
+    if info != 0 or not np.isfinite(Lc[-1, -1]):  # a NaN reaches the last pivot
         raise CholeskyError("low-rank downdate makes the matrix indefinite")
     return L @ Lc
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 from gp_reference import dense_kernel, smooth_data
 
 from gp_ctc.gp import OnlineOptions, SparseGP, online
+from gp_ctc.gp.linalg import CholeskyError
 from gp_ctc.gp.online import active_deletion_scores
 from gp_ctc.gp.online import refactor as _refactor
 from gp_ctc.gp.posterior import build_posterior, predict_posterior
@@ -220,3 +223,34 @@ def test_ill_conditioned_insertions_fall_back_to_a_stable_rebuild(monkeypatch):
     Xs = smooth_data(30, 3, 10)[0]
     np.testing.assert_allclose(gp.predict(Xs), predict_posterior(ref, Xs, False)[0], rtol=1e-5,
                                atol=1e-5)
+
+
+def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_trace():
+    """refactor_work in chunks of window points gives refactor's state to rounding, writes the
+    state only in its last stage (the model before it is untouched), and a factorisation that
+    fails there leaves the state as it was."""
+    X, y = smooth_data(300, 2, 3)
+    gp = SparseGP(n_active=15, params=P2, optimize=False, online=OnlineOptions(window=120))
+    for i in range(300):
+        gp.update(X[i], y[i])
+    st = gp._online
+    new = {"lengthscales": np.array([0.7, 0.4]), "signal_var": 1.3, "noise_var": 0.02}
+    whole = copy.deepcopy(st)
+    online.refactor(whole, new)
+    before = copy.deepcopy(st)
+    work = online.refactor_work(st, new, chunk=25)
+    stages = 0
+    for _ in work:
+        stages += 1
+        np.testing.assert_array_equal(st.LA, before.LA)  # not written yet
+        assert st.signal_var == before.signal_var
+    assert stages == 120 // 25 + 1 + 2  # the chunks, then M, then the commit
+    for name in ("L", "LA", "b", "alpha", "Kbuf"):
+        np.testing.assert_allclose(getattr(st, name), getattr(whole, name), rtol=1e-10, atol=1e-12)
+    assert st.signal_var == 1.3 and st.noise_var == 0.02
+    bad = copy.deepcopy(before)
+    with pytest.raises(CholeskyError):
+        online.drain(online.refactor_work(bad, {**new, "signal_var": float("nan")}, chunk=25))
+    for name in ("L", "LA", "b", "alpha", "Kbuf", "lengthscales"):
+        np.testing.assert_array_equal(getattr(bad, name), getattr(before, name))
+    assert bad.signal_var == before.signal_var

@@ -109,8 +109,9 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
     """Spread, each control step does ⌈backlog / every⌉ work items (a joint's update, or one
     stage of it). Here (random targets, a small budget) nearly every sample is inserted and
     another point deleted, ~5 stages per update: ten items every five steps, done two or three
-    per step, never all in one; the backlog stays within two samples; and the GPs equal, up to rounding, those of the learner that does
-    everything in the sample's step (the same updates in the same order, only later)."""
+    per step, never all in one; the backlog stays within two samples; and the GPs equal, up
+    to rounding, those of the learner that does everything in the sample's step (the same
+    updates in the same order, only later)."""
     opts = LearningOptions()
     n = 400
     q, dq, ddq, y = _samples(n, 1)
