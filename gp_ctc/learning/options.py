@@ -81,7 +81,9 @@ class LearningOptions:
             ``off`` with ``inline`` re-optimisation (which thus keeps its former results).
         online_passes: Online: how many times the reference trajectory is run in a row.
         online_novelty: Online: insert a sample whose GP prior variance given the active set
-            exceeds this fraction of the signal variance, even if its error is small.
+            exceeds this fraction of the signal variance, even if its error is small. 0.01
+            (chosen on seeds 5–9, docs/gp-notes.md): the active sets grow to ~25 points
+            instead of ~10, and the commanded accelerations stay inside what they cover.
         q_noise, dq_noise, ddq_noise: Online measurement noise std [rad, rad/s, rad/s^2].
     """
 
@@ -103,7 +105,7 @@ class LearningOptions:
     online_reoptimize_delay: int = 50
     online_spread: str | None = None
     online_passes: int = 1
-    online_novelty: float = 0.1
+    online_novelty: float = 0.01
     q_noise: float = 1e-5
     dq_noise: float = 1e-3
     ddq_noise: float = 0.02
