@@ -62,6 +62,7 @@ def test_a_residual_that_adds_nothing_improves_nothing(tmp_path, monkeypatch):
         return np.zeros(self.nv), np.zeros(self.nv)
 
     monkeypatch.setattr(GPResidual, "predict_step", zero)
+    monkeypatch.setattr(GPResidual, "predict_mean_step", lambda self, q, dq, v: zero(self, q, dq, v)[0])
     metrics = run_scenario("gp-offline-known", _small_config("gp-offline-known"), tmp_path)
     assert metrics["improvement"] == pytest.approx([1.0, 1.0], abs=1e-12)
 

@@ -168,6 +168,18 @@ class GPResidual:
             mean += self.prior_mean.predict_one(q, dq, v)
         return mean, std
 
+    def predict_mean_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The mean of :meth:`predict_step` alone [N m], (nv,): what the control law needs, at
+        about half the cost (no variance)."""
+        if not self._has_data:
+            mean = np.zeros(self.nv)
+        else:
+            mean = self.model.point_predictor().predict_mean(self._map(q, dq, v))
+            mean += self.offset
+        if self.prior_mean is not None:
+            mean += self.prior_mean.predict_one(q, dq, v)
+        return mean
+
     def predict(
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:

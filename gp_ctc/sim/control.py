@@ -19,7 +19,10 @@ class ResidualModel(Protocol):
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and std [N m], each shape (nv,), at state (q, q̇) and commanded acceleration v."""
+        """Mean and std [N m], each shape (nv,), at state (q, q̇) and commanded acceleration v.
+
+        A model may also have ``predict_mean_step(q, dq, v)`` (the mean alone, cheaper): the
+        controller then uses it and asks for the std only when ``last_std`` is read."""
         ...
 
 
@@ -44,8 +47,9 @@ class ComputedTorque:
     """u = M(q) (q̈_d + Kp e + Kd ė) + c(q, q̇) + g(q) [+ residual mean], e = q_d − q.
 
     The model terms come from ``model`` (the nominal arm); M v + c + g is one RNEA call at
-    (q, q̇, v). With a residual model its mean at (q, q̇, v) is added and its std kept in
-    ``last_mean`` and ``last_std``.
+    (q, q̇, v). With a residual model its mean at (q, q̇, v) is added (kept in ``last_mean``);
+    ``last_std`` gives its std there (computed when read, if the model has a mean-only
+    ``predict_mean_step``).
 
     Args:
         model: The controller's (nominal) dynamics model.
@@ -61,9 +65,20 @@ class ComputedTorque:
         self.kp = _gain("kp", kp, model.nv)
         self.kd = _gain("kd", kd, model.nv)
         self.residual = residual
-        self.last_std = np.zeros(model.nv)
         self.last_mean = np.zeros(model.nv)
+        self._query: tuple | None = None  # (q, q̇, v) of the last correction, for last_std
+        self._std: np.ndarray | None = np.zeros(model.nv)
+        self._mean_only = hasattr(residual, "predict_mean_step")
         self._pin_model, self._pin_data = model.model, model.data
+
+    @property
+    def last_std(self) -> np.ndarray:
+        """The residual's std [N m], (nv,), where the last command was corrected (computed on
+        first access: the control law uses only the mean, so a control step need not pay for
+        the variance)."""
+        if self._std is None:
+            self._std = self.residual.predict_step(*self._query)[1]
+        return self._std
 
     def __call__(
         self,
@@ -81,7 +96,11 @@ class ComputedTorque:
         v = ddq_des + self.kp * (q_des - q) + self.kd * (dq_des - dq)
         u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
         if self.residual is not None:
-            self.last_mean, self.last_std = self.residual.predict_step(q, dq, v)
+            if self._mean_only:
+                self.last_mean = self.residual.predict_mean_step(q, dq, v)
+                self._query, self._std = (q, dq, v), None
+            else:
+                self.last_mean, self._std = self.residual.predict_step(q, dq, v)
             u = u + self.last_mean
         return u
 

@@ -51,3 +51,16 @@ def test_targets_are_centred_so_a_constant_offset_is_learnt_exactly(small_data):
     # Without centring the far-away prediction would revert to 0, off by the whole shift; the
     # optimiser sees targets that differ in rounding only, so its optima agree to ~1e-4 N m.
     assert np.allclose(mb - ma, [100.0, -3.0], rtol=0, atol=1e-3)
+
+
+def test_the_mean_alone_equals_predict_step_s_mean(small_data):
+    """predict_mean_step (the control law's path, no variance) gives predict_step's mean, in
+    both predictor modes (after a fit: triangular inverses; after an online update: solves)."""
+    res = GPResidual(2, "periodic", 12, seed=0).fit(small_data)
+    k = [3, 7, 11]
+    for _ in range(2):
+        for i in k:
+            q, dq, ddq = small_data.q[i], small_data.dq[i], small_data.ddq[i]
+            np.testing.assert_allclose(res.predict_mean_step(q, dq, ddq), res.predict_step(q, dq, ddq)[0],
+                                       rtol=1e-8, atol=1e-10)  # summation order, alpha's size
+        res.update(small_data.q[0], small_data.dq[0], small_data.ddq[0], small_data.y[0])
