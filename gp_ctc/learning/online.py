@@ -60,6 +60,7 @@ class _OnlineLearner:
         self._queue: deque[tuple[int, tuple]] = deque()  # (joint, sample) updates not started
         self._current: int | None = None  # the joint whose staged update is under way
         self.items = self.most_items = 0  # work items done; the most in one step
+        self.step_items: list[int] = []  # work items (updates when not spread) per step
         self._started = 0  # updates started
 
     def __call__(self, k: int, m: Measurement) -> None:
@@ -70,13 +71,16 @@ class _OnlineLearner:
             self.updates += 1
             if not self.spread:
                 self.inserted += self.residual.update(q, dq, ddq, y)
+                self.step_items.append(1)
                 return
             self._queue.extend((j, (q, dq, ddq, y)) for j in range(len(y)))
+        items = 0
         if self.spread:
             items = -(-self._backlog() // self.opts.online_update_every)  # ceil
             for _ in range(items):
                 self._do_item()
             self.most_items = max(self.most_items, items)
+        self.step_items.append(items)
 
     def _sample(self, k: int, m: Measurement) -> tuple | None:
         """The (q, q̇, q̈, τ) to learn from at step k, if any."""
@@ -138,7 +142,7 @@ def online_result(
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
     if opts.online_reoptimize == "background":
         start_worker()  # before the loop: starting the worker process takes ~1 s
-    passes, seconds = [], 0.0
+    passes, seconds, learning = [], 0.0, []
     for p in range(opts.online_passes):
         progress(scenario.name, f"pass {p + 1}/{opts.online_passes}, learning online")
         learner.smoother = FixedLagSmoother(arms.nominal.nv, config.dt, opts.half_window)
@@ -148,6 +152,8 @@ def online_result(
                                            traj, config, on_step=learner,
                                            sensors=config.sensors_for(scenario, arms, p))
         learner.flush()
+        learning.append(np.array(learner.step_items) > 0)
+        learner.step_items = []
         passes.append(rollout)
         seconds += dt
     for gp in residual.gps:  # a result still pending is of no use after the run
@@ -162,11 +168,21 @@ def online_result(
         "spread": spread,
         "work_items": learner.items,
         "most_items_per_step": learner.most_items,
+        "step_us_p99_by_learning": _p99_by_learning(rollout.step_ns, np.concatenate(learning)),
         "rms_error_per_pass": [tracking_metrics(r)["rms_error"] for r in passes],
         "reoptimize": residual.reoptimization_summary(),
     }
     base = baseline if opts.online_passes == 1 else _concatenate([baseline] * opts.online_passes)
     return ScenarioResult(rollout, seconds, baseline=base, gp=gp)
+
+
+def _p99_by_learning(step_ns: np.ndarray, learning: np.ndarray) -> dict:
+    """p99 step time [µs] of the steps that did learning work and of those that did not."""
+    out = {}
+    for key, mask in (("with", learning), ("without", ~learning)):
+        steps = step_ns[mask] / 1e3
+        out[key] = {"steps": int(mask.sum()), "p99": float(np.percentile(steps, 99)) if len(steps) else None}
+    return out
 
 
 @contextlib.contextmanager
