@@ -8,6 +8,7 @@ section of benchmarks/RESULTS.md. Run it alone on the machine: the step times ar
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import warnings
@@ -27,6 +28,7 @@ from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
 from gp_ctc.sim.logs import SensorLog  # noqa: E402
 from gp_ctc.sim.sensors import ENCODER_RESOLUTION, Sensors  # noqa: E402
 
+LOAD_BEFORE = "n/a"
 SCENARIOS = {"gp-offline-known": 20.0, "gp-offline-unknown": 5.0, "gp-online": 10.0}
 M = 50
 
@@ -74,6 +76,13 @@ def loop_table(results: dict) -> str:
             f"{'met' if max(p99) <= 200 else 'NOT met'} |",
             f"| step time max, learning included | {max(top):.0f} µs | ≤ 1000 µs | "
             f"{'met' if max(top) <= 1000 else 'NOT met'} |"]
+    split = [r["gp"]["online"].get("step_us_p99_by_learning") for r in runs]
+    if all(split):
+        for key, label in (("with", "steps that did learning work"), ("without", "steps without")):
+            values = [x[key]["p99"] for x in split if x[key]["p99"] is not None]
+            share = np.mean([x[key]["steps"] / (x["with"]["steps"] + x["without"]["steps"]) for x in split])
+            rows.append(f"| step time p99, {label} ({100 * share:.0f} % of steps) | "
+                        f"{max(values):.0f} µs | – | – |")
     if med:
         rows.append(f"| re-optimisation in the worker process (off the loop), median / max | "
                     f"{1e3 * float(np.median(med)):.1f} / {1e3 * max(worst):.1f} ms | – | – |")
@@ -138,6 +147,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     args = parser.parse_args()
     warnings.simplefilter("ignore", RuntimeWarning)
+    global LOAD_BEFORE
+    LOAD_BEFORE = " / ".join(f"{x:.2f}" for x in os.getloadavg())
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         results = learning_runs(args.seeds, tmp)
@@ -149,12 +160,14 @@ def main() -> None:
         f"Seeds 0–{args.seeds - 1}, m = {M}. *encoder*: the controller sees Kalman estimates of "
         "encoder positions (2^20 counts a turn), offline data come from logs of the nominal "
         "controller on the real plant and online targets from a fixed-lag smoother (25 ms); "
-        "*ideal*: the exact state, the report's setting. Step times cover all the work of one "
-        "control period (estimation, control, GP prediction and online update).\n\n"
+        "*ideal*: the exact state, the report's setting. Step times cover the robot computer's "
+        "work in one control period (estimation, control with the GP mean, online learning); "
+        "not the simulated sensors and plant, nor the GP std recorded for the report (the "
+        "control law does not use it).\n\n"
         f"{learning_table(results)}\n\n### The online loop's step time\n\n{loop_table(results)}\n\n"
-        "Measured beside other jobs on the 2 cores; docs/gp-notes.md has the step-time analysis "
-        "(the machine's own scheduling noise puts p99 above 200 µs even for steps with no GP work)."
-        "\n\n### Estimation errors\n\n{estimator_table(results)}\n\n"
+        f"Load average before the timed runs: {LOAD_BEFORE}; docs/gp-notes.md has the step-time "
+        "analysis (an online update costs ~30 NumPy and LAPACK calls, ~0.1 ms in the loop)."
+        f"\n\n### Estimation errors\n\n{estimator_table(results)}\n\n"
         f"### Logs, `gp-ctc fit`, `--residual`\n\n{flow}\n"
     )
     write_section("sensing", text)
