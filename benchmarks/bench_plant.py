@@ -219,9 +219,11 @@ def _attempt(state: State, key: str, fn, *args) -> None:
 
 
 def study(args, state: State, work: Path, flush) -> None:
+    """Seed by seed (every arm at seed 0, then MuJoCo beside Pinocchio, then seed 1, ...), so
+    that an interrupted study has whole seeds."""
     arms = list(args.arms) + ([TWO_R] if args.two_r else [])
-    for robot in arms:
-        for seed in range(args.seeds):
+    for seed in range(args.seeds):
+        for robot in arms:
             for prior, tag in (("zero", "b"), ("rigid_body+friction", "d")):
                 _attempt(state, f"{robot}/{seed}/{tag}", run_gp, robot, seed, args.m, args.quick,
                          prior, "pinocchio", work)
@@ -229,18 +231,21 @@ def study(args, state: State, work: Path, flush) -> None:
             _attempt(state, f"{robot}/{seed}/ac", run_floor_and_mean, robot, seed, args.m,
                      args.quick, work)
             flush()
-    if args.mujoco:
-        for robot in args.arms:
-            for plant in ("pinocchio", "mujoco"):
-                _attempt(state, f"mujoco/{robot}/fl/{plant}", run_fl, robot, plant, args.m,
-                         args.quick, work)
-                flush()
-            if state.get(f"{robot}/0/b") is None:  # the study's seed-0 GPs-alone run is the peer
-                _attempt(state, f"{robot}/0/b", run_gp, robot, 0, args.m, args.quick, "zero",
-                         "pinocchio", work)
-            _attempt(state, f"mujoco/{robot}/gp/mujoco", run_gp, robot, 0, args.m, args.quick,
-                     "zero", "mujoco", work)
+        if seed == 0 and args.mujoco:
+            _mujoco(args, state, work, flush)
+
+
+def _mujoco(args, state: State, work: Path, flush) -> None:
+    """fl-mismatch on both plants and gp-offline-unknown on MuJoCo, seed 0 (the peer of the
+    latter is the study's seed-0 GPs-alone run)."""
+    for robot in args.arms:
+        for plant in ("pinocchio", "mujoco"):
+            _attempt(state, f"mujoco/{robot}/fl/{plant}", run_fl, robot, plant, args.m,
+                     args.quick, work)
             flush()
+        _attempt(state, f"mujoco/{robot}/gp/mujoco", run_gp, robot, 0, args.m, args.quick,
+                 "zero", "mujoco", work)
+        flush()
 
 
 # ---------------------------------------------------------------------- markdown
