@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "gp_ctc"
 
 # DESIGN.md's layout, bottom to top.
 LAYERS = [
-    {"errors", "files", "progress", "trajectory"},
+    {"archive", "errors", "files", "progress", "trajectory"},
     {"gp"},
     {"arms"},
     {"sim"},

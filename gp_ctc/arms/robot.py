@@ -26,6 +26,34 @@ def _as_vector(name: str, value: np.ndarray, n: int) -> np.ndarray:
     return arr
 
 
+# Pinocchio joint models (shortname prefixes) by the URDF type they come from: floating and
+# planar joints are not joints of a fixed-base arm; continuous ones (nq = 2 cos/sin, nv = 1)
+# are not supported yet.
+_CONTINUOUS = ("continuous joints are not supported yet: give it type 'revolute' with a <limit> "
+               "(e.g. lower=-6.29 upper=6.29), or lock it")
+_UNSUPPORTED = (
+    ("FreeFlyer", "floating", "a fixed-base arm has no floating joint: make it 'fixed'"),
+    ("Planar", "planar", "a fixed-base arm has no planar joint: make it 'fixed' or use revolute "
+                         "and prismatic joints"),
+    ("RevoluteUnbounded", "continuous", _CONTINUOUS),
+    ("RUB", "continuous", _CONTINUOUS),
+)
+
+
+def _check_joint_types(model: pin.Model, urdf: Path) -> None:
+    """Raise URDFError naming the file and the first joint that is not a one-coordinate joint
+    (revolute or prismatic): floating, planar, continuous, spherical, ..."""
+    for j in range(1, model.njoints):
+        joint, name = model.joints[j], model.names[j]
+        if joint.nq == joint.nv == 1:
+            continue
+        short = joint.shortname().removeprefix("JointModel")
+        kind, why = next(((t, r) for prefix, t, r in _UNSUPPORTED if short.startswith(prefix)),
+                         (short, "gp_ctc supports revolute, prismatic and fixed joints"))
+        raise URDFError(f"{urdf}: joint '{name}' is a {kind} joint (nq={joint.nq}, "
+                        f"nv={joint.nv}): {why}")
+
+
 class RobotModel:
     """An n-DOF arm: Pinocchio model, data and visual geometry, with M, c, g and dynamics.
 
@@ -88,7 +116,9 @@ class RobotModel:
         source = source.normalized()
         if validate:
             validate_urdf(source.urdf, source.package_dirs)
-        dirs = [str(p) for p in source.package_dirs]
+        # the URDF's own folder last: Pinocchio looks for relative mesh names under the package
+        # dirs only (validate_urdf resolves them against the URDF's folder)
+        dirs = [str(p) for p in source.package_dirs] + [str(Path(source.urdf).resolve().parent)]
         try:
             model = pin.buildModelFromUrdf(str(source.urdf))
             visual = pin.buildGeomFromUrdf(
@@ -98,6 +128,7 @@ class RobotModel:
             raise URDFError(f"{source.urdf}: Pinocchio cannot load it: {exc}") from exc
         if source.locked_joints:
             model, visual = cls._lock(model, visual, source.locked_joints, source.urdf)
+        _check_joint_types(model, source.urdf)
         source.check(list(model.names)[1:], np.array(model.lowerPositionLimit),
                      np.array(model.upperPositionLimit))
         return cls(model, visual, name=name or model.name, source=source)

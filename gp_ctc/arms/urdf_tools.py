@@ -56,14 +56,16 @@ class LinkPerturbation:
 
 
 def load_urdf(path: str | os.PathLike) -> yourdfpy.URDF:
-    """Parse a URDF without loading meshes; errors name the file."""
+    """Parse a URDF without loading meshes; errors name the file (and the link or joint of a
+    number that is not finite, or of a limit with lower > upper)."""
     path = Path(path)
     if not path.is_file():
         raise URDFError(f"{path}: no such URDF file")
     try:
-        etree.parse(str(path))  # strict: yourdfpy would silently recover from broken XML
+        tree = etree.parse(str(path))  # strict: yourdfpy would silently recover from broken XML
     except etree.XMLSyntaxError as exc:
         raise URDFError(f"{path}: malformed URDF: {exc}") from exc
+    _check_numbers(path, tree.getroot())
     try:
         return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, build_collision_scene_graph=False,
@@ -90,8 +92,12 @@ def validate_urdf(
 ) -> yourdfpy.URDF:
     """Check a URDF for what dynamics needs; return the parsed robot.
 
-    Checks: well-formed XML and URDF (yourdfpy's validation), every link moved by a joint has an
-    ``<inertial>`` with a positive mass and a physically valid inertia, every mesh file exists.
+    Checks: well-formed XML and URDF (yourdfpy's validation); every number a link, joint or
+    material gives (origins, axes, limits, dynamics, masses, inertias, geometry, colours) is a
+    finite number; no joint's ``<limit>`` has lower > upper; every link moved by a joint has an
+    ``<inertial>`` with a positive mass and a physically valid inertia; every mesh file exists
+    (``package://`` names under ``package_dirs``, relative names under the URDF's folder).
+    Joint types are checked when the model is built (:class:`~gp_ctc.arms.robot.RobotModel`).
 
     Args:
         path: URDF file.
@@ -124,6 +130,66 @@ def validate_urdf(
                         + (f" (package dirs: {[str(d) for d in dirs]})" if dirs else "")
                     )
     return urdf
+
+
+# Numeric attributes per URDF element (a value may hold several numbers, e.g. xyz="0 0 1").
+_NUMBERS = {
+    "origin": ("xyz", "rpy"),
+    "axis": ("xyz",),
+    "limit": ("lower", "upper", "effort", "velocity"),
+    "dynamics": ("damping", "friction"),
+    "safety_controller": ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"),
+    "calibration": ("rising", "falling", "reference_position"),
+    "mimic": ("multiplier", "offset"),
+    "mass": ("value",),
+    "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
+    "box": ("size",),
+    "cylinder": ("radius", "length"),
+    "sphere": ("radius",),
+    "mesh": ("scale",),
+    "color": ("rgba",),
+}
+
+
+def _check_numbers(path: Path, root) -> None:
+    """Raise URDFError naming the file, the link or joint and the element of the first number
+    that is not finite (NaN, inf, 1e999) or not a number, and of a limit with lower > upper.
+
+    Pinocchio's parser drops an element it cannot read (a NaN inertial origin makes the link
+    massless) and yourdfpy reads NaN as a number, so the raw XML is read here.
+    """
+    for owner in root:
+        if owner.tag not in ("link", "joint", "material"):
+            continue
+        who = f"{owner.tag} '{owner.get('name')}'"
+        for element in owner.iter():
+            for attr in _NUMBERS.get(element.tag, ()):
+                text = element.get(attr)
+                if text is None:
+                    continue
+                where = "".join(f"<{e.tag}>" for e in _ancestry(element, owner))[:-1]
+                try:
+                    values = [float(v) for v in text.split()]
+                except ValueError:
+                    values = None
+                if values is None or not np.isfinite(values).all():
+                    raise URDFError(f"{path}: {who}: {where} {attr}={text!r}>: not a finite "
+                                    "number")
+        limit = owner.find("limit") if owner.tag == "joint" else None
+        if limit is not None and limit.get("lower") is not None and limit.get("upper") is not None:
+            lower, upper = float(limit.get("lower")), float(limit.get("upper"))
+            if lower > upper:
+                raise URDFError(f"{path}: joint '{owner.get('name')}' <limit> has lower={lower:g} "
+                                f"> upper={upper:g}")
+
+
+def _ancestry(element, owner) -> list:
+    """The elements from just below ``owner`` down to ``element``."""
+    chain = []
+    while element is not owner and element is not None:
+        chain.append(element)
+        element = element.getparent()
+    return chain[::-1]
 
 
 def _check_inertial(path: Path, link: yourdfpy.Link) -> None:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
-import zipfile
 
 import numpy as np
 
+from ..archive import MAX_NPZ_BYTES, check_array, check_factor, check_int, check_positive, read_npz
 from ..errors import InputError
 from ..files import atomic_output
 from .multi import MultiOutputSparseGP
@@ -153,37 +153,168 @@ def save_model(model: SparseGP | MultiOutputSparseGP, path) -> None:
         np.savez(fh, **out)
 
 
-def load_model(path) -> SparseGP | MultiOutputSparseGP:
-    """Read a model written by :func:`save_model`.
+def load_model(path, max_bytes: int = MAX_NPZ_BYTES) -> SparseGP | MultiOutputSparseGP:
+    """Read a model written by :func:`save_model`, checking every field first.
+
+    The file is read without pickles and size-checked before decompression
+    (:func:`gp_ctc.archive.read_npz`); then shapes, finiteness, positive variances and
+    lengthscales, lower-triangular Cholesky factors with a positive diagonal and the
+    consistency of ``d``, ``m`` and ``n_outputs`` are checked.
+
+    Args:
+        path: The ``.npz`` file.
+        max_bytes: Bound on its uncompressed size [bytes].
 
     Raises:
-        InputError: If the file cannot be read, is not a model file, is incomplete or has an
-            unknown ``format_version`` (the message names the file).
+        InputError: If the file cannot be read, is damaged, not a model file, incomplete,
+            has an unknown ``format_version`` or a field fails a check (the message names the
+            file and the field).
     """
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            arrs = dict(npz)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{path}: not a readable .npz model file ({exc})") from exc
+    arrs = read_npz(path, "GP model", max_bytes)
     if "format_version" not in arrs or "kind" not in arrs:
         raise InputError(f"{path}: not a gp_ctc.gp model file (no format_version/kind field)")
-    version = int(arrs["format_version"])
+    version = check_int(path, "format_version", arrs["format_version"])
     if version != FORMAT_VERSION:
         raise InputError(f"{path}: unsupported format_version {version} "
                          f"(this library reads version {FORMAT_VERSION})")
+    if arrs["kind"].dtype.kind != "U" or arrs["kind"].ndim != 0:
+        raise InputError(f"{path}: field 'kind' must be a string")
     kind = str(arrs["kind"])
     try:
         if kind == "SparseGP":
+            _check_state(path, arrs, "")
             return SparseGP.from_state(_state_from(arrs, ""))
         if kind == "MultiOutputSparseGP":
-            models = [SparseGP.from_state(_state_from(arrs, f"out{k}/"))
-                      for k in range(int(arrs["n_outputs"]))]
+            n_out = check_int(path, "n_outputs", arrs.get("n_outputs"), 1, 4096)
+            stored = {key.split("/", 1)[0] for key in arrs if key.startswith("out")}
+            if stored != {f"out{k}" for k in range(n_out)}:
+                raise InputError(f"{path}: field 'n_outputs' is {n_out} but the file holds "
+                                 f"{len(stored)} outputs ({sorted(stored)})")
+            for k in range(n_out):
+                _check_state(path, arrs, f"out{k}/")
+            models = [SparseGP.from_state(_state_from(arrs, f"out{k}/")) for k in range(n_out)]
             if not any(key.startswith("kw/") for key in arrs):
                 return MultiOutputSparseGP(models=models)
+            _check_settings(path, arrs, "kw/")
             model = MultiOutputSparseGP(**_settings_from(arrs, "kw/"))
             model.models_ = models
             return model
+    except InputError as exc:
+        detail = str(exc).removeprefix(f"{path}: ")
+        raise InputError(f"{path}: incomplete or invalid {kind} model file: {detail}") from exc
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: incomplete or invalid {kind} model file "
                          f"({type(exc).__name__}: {exc})") from exc
     raise InputError(f"{path}: unknown model kind {kind!r}")
+
+
+def _check_settings(path, arrs: dict, p: str) -> None:
+    """Settings are scalars, floats among them not NaN; bounds ordered; initial params valid."""
+    for key, value in arrs.items():
+        if key.startswith(f"{p}cfg/"):
+            if value.ndim != 0:
+                raise InputError(f"{path}: field '{key}' must be a scalar, got shape {value.shape}")
+            if value.dtype.kind == "f" and np.isnan(value):
+                raise InputError(f"{path}: field '{key}' is NaN")
+    for key in _PARAM_KEYS:
+        lo_key, hi_key = f"{p}bounds/{key}_lo", f"{p}bounds/{key}_hi"
+        if lo_key in arrs or hi_key in arrs:
+            lo = check_array(path, lo_key, arrs.get(lo_key), finite=False)
+            hi = check_array(path, hi_key, arrs.get(hi_key), finite=False)
+            if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
+                raise InputError(f"{path}: fields '{lo_key}', '{hi_key}' must be numbers with "
+                                 "lo <= hi")
+    _check_params(path, arrs, f"{p}init/", None)
+
+
+def _check_params(path, arrs: dict, prefix: str, d: int | None) -> None:
+    """Hyperparameters under ``prefix`` (if stored): lengthscales (d,) > 0, variances > 0."""
+    if not any(key.startswith(prefix) for key in arrs):
+        return
+    for key in _PARAM_KEYS:
+        if f"{prefix}{key}" not in arrs:
+            raise InputError(f"{path}: field '{prefix}{key}' is missing")
+    check_positive(path, f"{prefix}lengthscales", arrs[f"{prefix}lengthscales"],
+                   (None,) if d is None else (d,))
+    for key in ("signal_var", "noise_var"):
+        check_positive(path, f"{prefix}{key}", arrs[f"{prefix}{key}"])
+
+
+def _check_state(path, arrs: dict, p: str) -> None:
+    """Every stored field of one SparseGP state (see :func:`_state_arrays`), before it is used."""
+    _check_settings(path, arrs, p)
+    for key in ("state/n_seen", "state/n_updates", "state/d", "state/auto_params"):
+        if f"{p}{key}" not in arrs:
+            raise InputError(f"{path}: field '{p}{key}' is missing")
+    n_seen = check_int(path, f"{p}state/n_seen", arrs[f"{p}state/n_seen"], 0)
+    check_int(path, f"{p}state/n_updates", arrs[f"{p}state/n_updates"], 0)
+    check_array(path, f"{p}state/auto_params", arrs[f"{p}state/auto_params"], (), kind="b")
+    d = check_int(path, f"{p}state/d", arrs[f"{p}state/d"], -1, 10**6)
+    d = None if d < 0 else d
+    if d == 0:
+        raise InputError(f"{path}: field '{p}state/d' is 0; a model has at least one input")
+    _check_params(path, arrs, f"{p}params/", d)
+    m = None
+    if f"{p}state/_active" in arrs:
+        active = check_array(path, f"{p}state/_active", arrs[f"{p}state/_active"], (None,), "i",
+                             nonnegative=True)
+        m = len(active)
+        if m and active.max() >= max(n_seen, 1):
+            raise InputError(f"{path}: field '{p}state/_active' indexes point {active.max()} "
+                             f"of {n_seen} seen")
+        if f"{p}state/_active_y" in arrs:
+            check_array(path, f"{p}state/_active_y", arrs[f"{p}state/_active_y"], (m,))
+    if f"{p}state/_lml" in arrs:
+        check_array(path, f"{p}state/_lml", arrs[f"{p}state/_lml"], ())
+    if f"{p}state/tail_X" in arrs:
+        tail = check_array(path, f"{p}state/tail_X", arrs[f"{p}state/tail_X"], (None, d))
+        check_array(path, f"{p}state/tail_y", arrs.get(f"{p}state/tail_y"), (len(tail),))
+    if any(key.startswith(f"{p}post/") for key in arrs):
+        _check_predictor(path, arrs, f"{p}post/", d, m, ())
+    if any(key.startswith(f"{p}online/") for key in arrs):
+        _check_predictor(path, arrs, f"{p}online/", d, None, ("ya", "b"))
+        _check_online_buffers(path, arrs, f"{p}online/", d)
+
+
+def _check_predictor(path, arrs: dict, q: str, d: int | None, m: int | None,
+                     vectors: tuple[str, ...]) -> None:
+    """The fields a Posterior and an OnlineState share: Xa (m, d), hyperparameters, jitter,
+    the Cholesky factors L and LA (m, m) and the weights alpha (m,)."""
+    for key in ("Xa", "lengthscales", "signal_var", "noise_var", "jitter", "L", "LA", "alpha"):
+        if f"{q}{key}" not in arrs:
+            raise InputError(f"{path}: field '{q}{key}' is missing")
+    if d is None:
+        raise InputError(f"{path}: field '{q}Xa' is stored but the model has no input size d")
+    Xa = check_array(path, f"{q}Xa", arrs[f"{q}Xa"], (m, d))
+    m = len(Xa)
+    check_positive(path, f"{q}lengthscales", arrs[f"{q}lengthscales"], (d,))
+    check_positive(path, f"{q}signal_var", arrs[f"{q}signal_var"])
+    check_positive(path, f"{q}noise_var", arrs[f"{q}noise_var"])
+    check_array(path, f"{q}jitter", arrs[f"{q}jitter"], (), nonnegative=True)
+    check_factor(path, f"{q}L", arrs[f"{q}L"], m)
+    check_factor(path, f"{q}LA", arrs[f"{q}LA"], m)
+    for key in ("alpha", *vectors):
+        check_array(path, f"{q}{key}", arrs.get(f"{q}{key}"), (m,))
+    if f"{q}ids" in arrs:
+        check_array(path, f"{q}ids", arrs[f"{q}ids"], (m,), "i", nonnegative=True)
+
+
+def _check_online_buffers(path, arrs: dict, q: str, d: int) -> None:
+    """The online window: Kbuf (capacity >= m, w), Xw (w, d), yw (w,), valid (w,), head, count."""
+    m = arrs[f"{q}Xa"].shape[0]
+    if f"{q}Xw" not in arrs:
+        return
+    w = check_array(path, f"{q}Xw", arrs[f"{q}Xw"], (None, d)).shape[0]
+    if f"{q}yw" in arrs:
+        check_array(path, f"{q}yw", arrs[f"{q}yw"], (w,))
+    if f"{q}valid" in arrs:
+        check_array(path, f"{q}valid", arrs[f"{q}valid"], (w,), "b")
+    if f"{q}Kbuf" in arrs:
+        kbuf = check_array(path, f"{q}Kbuf", arrs[f"{q}Kbuf"], (None, w))
+        if kbuf.shape[0] < m:
+            raise InputError(f"{path}: field '{q}Kbuf' has {kbuf.shape[0]} rows for {m} active "
+                             "points")
+    if f"{q}head" in arrs:
+        check_int(path, f"{q}head", arrs[f"{q}head"], 0, max(w - 1, 0))
+    if f"{q}count" in arrs:
+        check_int(path, f"{q}count", arrs[f"{q}count"], 0, w)

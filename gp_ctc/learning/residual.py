@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..archive import check_array, check_int, read_json
 from ..errors import InputError
 from ..files import write_text_atomic
 from ..gp import FitOptions, MultiOutputSparseGP, OnlineOptions, SparseGP
@@ -244,7 +245,13 @@ class GPResidual:
 
     @classmethod
     def load(cls, folder: str | os.PathLike, model=None) -> GPResidual:
-        """Read a residual model written by :meth:`save`; errors name the file.
+        """Read a residual model written by :meth:`save`, checking it first; errors name the
+        file and the field.
+
+        ``residual.json`` must give a format version, ``nv`` >= 1, a known ``feature``,
+        ``n_active`` >= 1 and an ``offset`` of nv finite numbers; the folder must hold exactly
+        ``gp_0.npz`` ... ``gp_<nv-1>.npz``, each a valid model (see
+        :func:`gp_ctc.gp.load_model`) of the feature's input size.
 
         Args:
             folder: What :meth:`save` wrote.
@@ -253,26 +260,50 @@ class GPResidual:
         """
         folder = Path(folder)
         path = folder / "residual.json"
-        try:
-            meta = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise InputError(f"{path}: cannot read residual model: {exc}") from exc
+        if not folder.is_dir():
+            raise InputError(f"{folder}: no such residual model folder")
+        meta = read_json(path, "residual model")
         if not isinstance(meta, dict) or meta.get("format_version") != RESIDUAL_FORMAT:
             version = meta.get("format_version") if isinstance(meta, dict) else None
             raise InputError(f"{path}: format {version}, expected {RESIDUAL_FORMAT}")
+        for key in ("nv", "feature", "n_active"):
+            if key not in meta:
+                raise InputError(f"{path}: field '{key}' is missing")
+        nv = check_int(path, "nv", meta["nv"], 1, 10_000)
+        check_int(path, "n_active", meta["n_active"], 1)
+        if not isinstance(meta["feature"], str) or meta["feature"] not in FEATURE_MAPS:
+            raise InputError(f"{path}: field 'feature' is {meta['feature']!r}; known: "
+                             f"{sorted(FEATURE_MAPS)}")
         try:
-            out = cls(meta["nv"], meta["feature"], meta["n_active"])
+            out = cls(nv, meta["feature"], meta["n_active"])
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{path}: bad nv, feature or n_active ({exc!r})") from exc
-        out.model = MultiOutputSparseGP(
-            models=[SparseGP.load(folder / f"gp_{j}.npz") for j in range(out.nv)])
-        out.fit_seconds = float(meta.get("fit_seconds", 0.0))
-        out._has_data = True
-        out.offset = np.array(meta.get("offset", np.zeros(out.nv)), dtype=np.float64)
+        files = sorted((p.name for p in folder.glob("gp_*.npz")
+                        if p.name[3:-4].isdigit()), key=lambda name: int(name[3:-4]))
+        expected = [f"gp_{j}.npz" for j in range(nv)]
+        if files != expected:
+            raise InputError(f"{path}: field 'nv' is {nv} but the folder holds {files} "
+                             f"(expected {expected})")
+        offset = check_array(path, "offset", meta.get("offset", [0.0] * nv), (nv,))
+        fit_seconds = check_array(path, "fit_seconds", meta.get("fit_seconds", 0.0), (),
+                                  nonnegative=True)
+        d = features(out.feature, *(np.zeros((1, nv)),) * 3).shape[1]
+        gps = []
+        for j in range(nv):
+            gp = SparseGP.load(folder / f"gp_{j}.npz")
+            if gp.d_ is not None and gp.d_ != d:
+                raise InputError(f"{folder / f'gp_{j}.npz'}: field 'state/d' is {gp.d_}; the "
+                                 f"'{out.feature}' feature of {nv} joints has {d} inputs")
+            gps.append(gp)
+        out.model = MultiOutputSparseGP(models=gps)
+        out.fit_seconds = float(fit_seconds)
+        out._has_data = all(gp.d_ is not None for gp in gps)
+        out.offset = offset.copy()
         described = meta.get("prior_mean")
         if described is not None:
-            if described.get("kind") != "rigid_body":
-                raise InputError(f"{path}: unknown prior_mean kind {described.get('kind')!r}")
+            if not isinstance(described, dict) or described.get("kind") != "rigid_body":
+                kind = described.get("kind") if isinstance(described, dict) else described
+                raise InputError(f"{path}: unknown prior_mean kind {kind!r}")
             if model is None:
                 raise InputError(f"{path}: holds a rigid-body prior mean; pass the nominal arm, "
                                  "GPResidual.load(folder, model=...)")

@@ -36,6 +36,12 @@ def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 110) -> Path:
     return path
 
 
+def _plain(text: str) -> str:
+    """Text drawn as written: matplotlib reads a pair of ``$`` as mathtext (a URDF joint named
+    ``$\\joint$1`` would fail to render), so each ``$`` is escaped."""
+    return str(text).replace("$", r"\$")
+
+
 def _rows(rollout: Rollout) -> list[str]:
     """Figure rows: positions and errors, plus the GP correction where a GP was used."""
     rows = ["position", "error"]
@@ -59,9 +65,10 @@ def plot_tracking(
         rollout: The run to plot: ``t`` (N+1,) [s], ``q``, ``q_des`` (N+1, nv) [rad] and,
             with a GP, ``gp_mean``, ``gp_std`` (N+1, nv) [N m].
         path: Output PNG.
-        title: Figure title.
+        title: Figure title (drawn as written: a ``$`` is not mathtext).
         baseline: Optional nominal-model run of the same trajectory.
-        joint_names: Labels per joint (nv of them); default ``joint 1``, ``joint 2``, ...
+        joint_names: Labels per joint (nv of them), drawn as written; default ``joint 1``,
+            ``joint 2``, ...
 
     Returns:
         The written path.
@@ -76,7 +83,7 @@ def plot_tracking(
     for j in range(nv):
         col = j if cols > 1 else 0
         color = f"C{j}" if cols == 1 else "C0"
-        label = names[j]
+        label = _plain(names[j])
         ax = axes[0, col]
         ax.plot(t, rollout.q_des[:, j], "--", color="0.35" if cols > 1 else color, lw=1.2,
                 label="desired" if j == 0 or cols > 1 else None)
@@ -104,6 +111,6 @@ def plot_tracking(
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8, loc="best")
-    fig.suptitle(title)
+    fig.suptitle(_plain(title))
     fig.tight_layout()
     return save_figure(fig, path)

@@ -5,12 +5,12 @@ from __future__ import annotations
 import csv
 import io
 import os
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..archive import read_npz
 from ..errors import InputError
 from ..files import atomic_output, write_text_atomic
 from .simulation import Rollout
@@ -21,7 +21,7 @@ MIN_ROWS = 101
 """Fewest samples a log must hold (0.1 s at 1 kHz): enough for the smoothing window and more."""
 
 _RATE_TOLERANCE = 1e-3  # relative deviation of a time step from the median step
-_MAX_BYTES = 2**31  # largest .npz member read (guards against crafted files)
+_MAX_BYTES = 2**30  # largest log read, .npz members summed uncompressed or CSV (crafted files)
 
 
 @dataclass
@@ -159,6 +159,9 @@ def _header(names: list[str], with_dq: bool) -> list[str]:
 
 
 def _read_csv(path: Path) -> SensorLog:
+    if path.stat().st_size > _MAX_BYTES:
+        raise InputError(f"{path}: {path.stat().st_size} bytes, more than the {_MAX_BYTES} bytes "
+                         "a log may hold")
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
@@ -194,24 +197,17 @@ def _read_csv(path: Path) -> SensorLog:
 
 
 def _read_npz(path: Path) -> SensorLog:
-    try:
-        with zipfile.ZipFile(path) as zf:
-            too_big = [i.filename for i in zf.infolist() if i.file_size > _MAX_BYTES]
-        if too_big:
-            raise InputError(f"{path}: member {too_big[0]} is larger than {_MAX_BYTES} bytes")
-        with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in ("t", "q", "tau", "joint_names") if k not in data.files]
-            if missing:
-                raise InputError(f"{path}: missing arrays {missing}; a log holds t, q, tau, "
-                                 "joint_names and optionally dq")
-            unknown = sorted(set(data.files) - {"t", "q", "tau", "joint_names", "dq"})
-            if unknown:
-                raise InputError(f"{path}: unknown arrays {unknown}")
-            arrays = {k: data[k] for k in data.files}
-    except InputError:
-        raise
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise InputError(f"{path}: not a readable .npz log: {exc}") from exc
+    arrays = read_npz(path, "log", _MAX_BYTES)
+    missing = [k for k in ("t", "q", "tau", "joint_names") if k not in arrays]
+    if missing:
+        raise InputError(f"{path}: missing arrays {missing}; a log holds t, q, tau, "
+                         "joint_names and optionally dq")
+    unknown = sorted(set(arrays) - {"t", "q", "tau", "joint_names", "dq"})
+    if unknown:
+        raise InputError(f"{path}: unknown arrays {unknown}")
+    if arrays["joint_names"].dtype.kind not in "US" or arrays["joint_names"].ndim > 1:
+        raise InputError(f"{path}: 'joint_names' must be a list of names, got "
+                         f"{arrays['joint_names'].dtype} {arrays['joint_names'].shape}")
     names = [str(n) for n in np.atleast_1d(arrays["joint_names"])]
     as_float = {}
     for key in ("t", "q", "tau", "dq"):
