@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import traceback
 from collections.abc import Sequence
@@ -18,16 +19,35 @@ EXIT_OK, EXIT_RUNTIME, EXIT_USAGE = 0, 1, 2
 
 
 def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    """A finite number > 0 (argparse names the flag; the ranges are RunConfig's)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be > 0 and finite, got {text}")
     return value
 
 
 def _positive_int(text: str) -> int:
-    value = int(text)
+    """An integer >= 1 (the upper bound, MAX_ACTIVE_POINTS, is checked with the run's config)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def _seed(text: str) -> int:
+    """An integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
     return value
 
 
@@ -43,10 +63,14 @@ def _add_arm_flags(p: argparse.ArgumentParser, real: bool = True) -> None:
 
 def _add_run_flags(p: argparse.ArgumentParser) -> None:
     """Flags of ``gp-ctc run`` (the scripts in scripts/ reach them through ``main``)."""
-    p.add_argument("--out", type=Path, help="output folder (default: results/SCENARIO)")
-    p.add_argument("--active-points", type=_positive_int, default=50, help="GP active-set size m")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random choice")
-    p.add_argument("--duration", type=_positive_float, help="simulated time [s] (default 5)")
+    p.add_argument("--out", type=Path,
+                   help="output folder (default: results/SCENARIO), replaced as a whole: it must be "
+                        "absent, empty or an earlier run's")
+    p.add_argument("--active-points", type=_positive_int, default=50,
+                   help="GP active-set size m, 1 to 2000 (default 50)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (>= 0)")
+    p.add_argument("--duration", type=_positive_float,
+                   help="simulated time [s], at least 10 control periods, at most 600 (default 5)")
     p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     p.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"], default="zero",
                    help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
@@ -81,16 +105,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario")
     _add_run_flags(run)
     rep = sub.add_parser("reproduce", help="every experiment of the report -> DIR/index.html")
-    rep.add_argument("--out", type=Path, default=Path("results"))
-    rep.add_argument("--seed", type=int, default=0)
+    rep.add_argument("--out", type=Path, default=Path("results"),
+                     help="report folder (default: results); one sub-folder per experiment")
+    rep.add_argument("--seed", type=_seed, default=0, help="seed of every random choice (>= 0)")
     rep.add_argument("--no-replay", action="store_true")
     _add_arm_flags(rep)
     fit = sub.add_parser("fit", help="fit a residual model from sensor logs -> MODEL_DIR")
     fit.add_argument("logs", nargs="+", type=Path, metavar="LOG",
                      help="sensor logs (.csv or .npz), e.g. from gp-ctc run --log")
     fit.add_argument("--out", type=Path, required=True, metavar="MODEL_DIR")
-    fit.add_argument("--active-points", type=_positive_int, default=50, help="GP active-set size m")
-    fit.add_argument("--seed", type=int, default=0, help="seed of the held-out split and the fit")
+    fit.add_argument("--active-points", type=_positive_int, default=50,
+                     help="GP active-set size m, 1 to 2000 (default 50)")
+    fit.add_argument("--seed", type=_seed, default=0,
+                     help="seed of the held-out split and the fit (>= 0)")
     _add_arm_flags(fit, real=False)
     replay = sub.add_parser("replay", help="re-export replay.html from a saved rollout.npz")
     replay.add_argument("rollout", type=Path)
@@ -148,8 +175,13 @@ def _cmd_run(args) -> int:
 
 def _cmd_fit(args) -> int:
     from .arms.pairs import load_nominal_arm
+    from .files import check_output_folder
     from .learning.saved import fit_from_logs
+    from .scenarios import check_active_points, check_seed
 
+    check_active_points(args.active_points)
+    check_seed(args.seed)
+    check_output_folder(args.out, "--out")
     nominal = load_nominal_arm(args.robot, args.urdf, tuple(args.package_dir))
     report = fit_from_logs(nominal, args.logs, args.out, args.active_points, args.seed, Progress())
     nmse = ", ".join(f"{e:.3g}" for e in report["held_out_nmse"])

@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import math
+import numbers
 import os
 import time
 from dataclasses import dataclass, field
@@ -20,7 +22,7 @@ import numpy as np
 
 from .arms.pairs import ArmPair, load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from .errors import InputError
-from .files import write_text_atomic
+from .files import run_folder, write_text_atomic
 from .progress import QUIET, Progress
 from .report.plots import plot_tracking
 from .sim.control import ComputedTorque, default_gains
@@ -32,15 +34,56 @@ from .sim.simulation import Rollout, simulate, tracking_metrics
 from .trajectory import Trajectory, random_trajectory
 
 __all__ = [
+    "MAX_ACTIVE_POINTS",
+    "MAX_DURATION",
+    "MIN_CONTROL_PERIODS",
     "SCENARIOS",
     "RunConfig",
     "Scenario",
     "ScenarioResult",
+    "check_active_points",
+    "check_seed",
     "get_scenario",
+    "is_run_folder",
     "run_scenario",
     "timed_simulation",
     "write_json",
 ]
+
+MAX_DURATION = 600.0
+"""Longest simulated run [s] (``--duration``): 600 000 control periods at 1 kHz."""
+MIN_CONTROL_PERIODS = 10
+"""Shortest run, in control periods (``--duration`` >= 10 dt: 10 ms at 1 kHz)."""
+MAX_ACTIVE_POINTS = 2000
+"""Largest GP active set (``--active-points``): a fit costs O(n m^2) per joint, minutes beyond."""
+
+
+def check_active_points(m: object, flag: str = "--active-points") -> int:
+    """``m`` if it is an integer in [1, :data:`MAX_ACTIVE_POINTS`]; else an :class:`InputError`
+    naming ``flag``."""
+    if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 1 <= m <= MAX_ACTIVE_POINTS:
+        raise InputError(f"{flag} must be an integer in [1, {MAX_ACTIVE_POINTS}] "
+                         f"(MAX_ACTIVE_POINTS), got {m!r}")
+    return int(m)
+
+
+def check_seed(seed: object, flag: str = "--seed") -> int:
+    """``seed`` if it is an integer >= 0; else an :class:`InputError` naming ``flag``."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise InputError(f"{flag} must be an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def _check_duration(duration: object, dt: float) -> None:
+    if isinstance(duration, bool) or not isinstance(duration, numbers.Real) \
+            or not math.isfinite(duration) or not duration > 0:
+        raise InputError(f"--duration must be a finite number of seconds > 0, got {duration!r}")
+    if duration < MIN_CONTROL_PERIODS * dt * (1 - 1e-9):
+        raise InputError(f"--duration {duration:g} s is shorter than {MIN_CONTROL_PERIODS} control "
+                         f"periods ({MIN_CONTROL_PERIODS * dt:g} s at dt = {dt:g} s)")
+    if duration > MAX_DURATION:
+        raise InputError(f"--duration {duration:g} s is longer than the maximum {MAX_DURATION:g} s "
+                         "(MAX_DURATION)")
 
 
 @dataclass
@@ -52,7 +95,8 @@ class RunConfig:
         urdf: A user's nominal URDF (overrides ``robot``).
         real_urdf: The real arm's URDF; a seeded perturbation of the nominal if None.
         package_dirs: Parents of mesh package folders for ``urdf``.
-        duration: Simulated time [s]; the reference trajectory's (5 s) if None.
+        duration: Simulated time [s]; the reference trajectory's (5 s) if None. At least
+            :data:`MIN_CONTROL_PERIODS` control periods, at most :data:`MAX_DURATION`.
         dt: Control period [s] (1 kHz).
         substeps: RK4 steps per control period; None: the plant's default (1 for the rigid
             plant, chosen from the friction's stiffness with effects).
@@ -61,8 +105,8 @@ class RunConfig:
             setting), ``full`` (the arm's documented friction, armature, payload, saturation and
             lag; docs/plant.md) or a FILE.toml.
         kp, kd: PD gains per joint; Table 3's 1000 / 100 on every joint if None.
-        seed: Seed of every random choice of the run.
-        active_points: GP active-set size m.
+        seed: Seed of every random choice of the run (>= 0).
+        active_points: GP active-set size m, in [1, :data:`MAX_ACTIVE_POINTS`].
         replay: Write replay.html.
         sensors: ``ideal`` or ``encoder`` (see :class:`~gp_ctc.sim.sensors.Sensors`); None:
             the scenario's default (``encoder`` for learning, ``ideal`` for ``fl-*``).
@@ -92,12 +136,13 @@ class RunConfig:
     options: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.duration is not None and not self.duration > 0:
-            raise InputError(f"duration must be > 0 seconds, got {self.duration}")
-        if not self.dt > 0 or (self.substeps is not None and self.substeps < 1):
+        if not (isinstance(self.dt, numbers.Real) and math.isfinite(self.dt) and self.dt > 0) \
+                or (self.substeps is not None and self.substeps < 1):
             raise InputError(f"need dt > 0 and substeps >= 1, got {self.dt}, {self.substeps}")
-        if self.active_points < 1:
-            raise InputError(f"active_points must be >= 1, got {self.active_points}")
+        if self.duration is not None:
+            _check_duration(self.duration, self.dt)
+        check_active_points(self.active_points)
+        check_seed(self.seed)
         if self.plant not in ("pinocchio", "mujoco"):
             raise InputError(f"unknown plant '{self.plant}'; choose pinocchio or mujoco")
         if self.effects not in ("rigid", "full") and not str(self.effects).endswith(".toml"):
@@ -109,6 +154,20 @@ class RunConfig:
         if self.residual is not None and not (Path(self.residual) / "residual.json").is_file():
             raise InputError(f"--residual {self.residual}: no saved residual model there "
                              "(residual.json missing)")
+
+    def resolved(self) -> RunConfig:
+        """This config with every path absolute and resolved (urdf, real_urdf, package_dirs,
+        residual, log and an effects FILE.toml), so what a run records names its files from any
+        folder."""
+
+        def absolute(path):
+            return None if path is None else str(Path(path).expanduser().resolve())
+
+        effects = self.effects if self.effects in ("rigid", "full") else absolute(self.effects)
+        return dataclasses.replace(
+            self, urdf=absolute(self.urdf), real_urdf=absolute(self.real_urdf),
+            package_dirs=[absolute(p) for p in self.package_dirs],
+            residual=absolute(self.residual), log=absolute(self.log), effects=effects)
 
     def plant_for(self, arms: ArmPair, real: bool = True) -> Plant:
         """A fresh plant of the real arm with this run's engine and effects, or (``real`` False)
@@ -344,6 +403,34 @@ def _metrics(name: str, config: RunConfig, arms: ArmPair, result: ScenarioResult
     return metrics
 
 
+def is_run_folder(folder: str | os.PathLike) -> bool:
+    """Whether ``folder`` holds a finished gp_ctc run: a metrics.json naming its scenario and
+    config (what a run writes last). Only such a folder, or an empty one, is replaced by a run."""
+    try:
+        metrics = json.loads((Path(folder) / "metrics.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(metrics, dict) and "scenario" in metrics and "config" in metrics
+
+
+def _check_inputs_outside(config: RunConfig, out: Path) -> None:
+    """An :class:`InputError` if an input file of the run lies inside ``out``, which the run
+    replaces as a whole (the input would vanish, or the record would name a removed file)."""
+    inputs = [("--urdf", config.urdf), ("--real-urdf", config.real_urdf),
+              ("--residual", config.residual), *(("--package-dir", p) for p in config.package_dirs)]
+    for flag, path in inputs:
+        if path is not None and Path(path).is_relative_to(out):
+            raise InputError(f"{flag} {path} is inside --out {out}, which the run replaces as a "
+                             "whole; move it out or give another --out")
+
+
+def _relocated(path: str | os.PathLike, tmp: Path, out: Path) -> str:
+    """``path`` with a leading ``tmp`` (the folder being written) replaced by ``out`` (where the
+    folder will be once complete)."""
+    path = Path(path)
+    return str(out / path.relative_to(tmp)) if path.is_relative_to(tmp) else str(path)
+
+
 def run_scenario(
     name: str,
     config: RunConfig,
@@ -352,38 +439,57 @@ def run_scenario(
 ) -> dict:
     """Run a registered scenario and write metrics.json, tracking.png, rollout.npz, replay.html.
 
+    The folder is written whole (see :func:`gp_ctc.files.run_folder`): into a temporary sibling
+    renamed to ``out_dir`` once complete, replacing a previous run as a whole, under a lock that
+    refuses a second run into the same folder. ``out_dir`` must be absent, empty or a previous
+    run (:func:`is_run_folder`). Every path recorded (metrics.json's config, the rollout's
+    meta) is absolute and names the final folder, not the temporary one.
+
     Returns:
         The metrics dictionary written to ``out_dir/metrics.json``.
+
+    Raises:
+        InputError: bad config, an ``out_dir`` that is a file, read-only, locked by another run
+            or holding something else than a gp_ctc run.
     """
     scenario = get_scenario(name)
-    start = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    arms = load_arm_pair(config.robot, config.urdf, config.real_urdf,
-                         tuple(config.package_dirs), config.seed, out)
     if config.residual is not None and "residual" not in scenario.options:
         raise InputError(f"scenario '{name}' learns its own residual model; a saved one "
                          "(residual) applies to " + ", ".join(
                              n for n, s in SCENARIOS.items() if "residual" in s.options))
-    result = scenario.run(arms, config, progress)
-    rollout = result.rollout
-    if config.log is not None:
-        SensorLog.from_rollout(rollout, arms.nominal.joint_names).save(config.log)
-    rollout.meta.update({  # `gp-ctc replay` reloads the arm from "arm_source"
-        "scenario": name,
-        "robot": arms.name,
-        "real_urdf": str(arms.real_urdf),
-        "arm_source": arms.real.source.to_dict(),
-    })
-    rollout.save(out / "rollout.npz")
-    plot_tracking(rollout, out / "tracking.png", f"{name} · {arms.name}", result.baseline,
-                  arms.nominal.joint_names)
-    if config.replay:
-        from .report.replay import export_rollout_replay
+    config = config.resolved()
+    start = time.perf_counter()
+    with run_folder(out_dir, is_run_folder) as (tmp, out):
+        _check_inputs_outside(config, out)
+        arms = load_arm_pair(config.robot, config.urdf, config.real_urdf,
+                             tuple(config.package_dirs), config.seed, tmp)
+        result = scenario.run(arms, config, progress)
+        rollout = result.rollout
+        if config.log is not None:  # a log asked for inside the run folder goes with it
+            log = Path(config.log)
+            log = tmp / log.relative_to(out) if log.is_relative_to(out) else log
+            SensorLog.from_rollout(rollout, arms.nominal.joint_names).save(log)
+        real_urdf = _relocated(arms.real_urdf, tmp, out)
+        source = arms.real.source.to_dict()
+        source.update(urdf=_relocated(source["urdf"], tmp, out),
+                      package_dirs=[_relocated(p, tmp, out) for p in source["package_dirs"]])
+        rollout.meta.update({  # `gp-ctc replay` reloads the arm from "arm_source"
+            "scenario": name,
+            "robot": arms.name,
+            "real_urdf": real_urdf,
+            "arm_source": source,
+        })
+        rollout.save(tmp / "rollout.npz")
+        plot_tracking(rollout, tmp / "tracking.png", f"{name} · {arms.name}", result.baseline,
+                      arms.nominal.joint_names)
+        if config.replay:
+            from .report.replay import export_rollout_replay
 
-        progress(name, "exporting replay.html")
-        export_rollout_replay(arms.real, rollout, out / "replay.html", title=f"{name} · {arms.name}")
-    metrics = _metrics(name, config, arms, result, time.perf_counter() - start)
-    write_json(out / "metrics.json", metrics)
+            progress(name, "exporting replay.html")
+            export_rollout_replay(arms.real, rollout, tmp / "replay.html",
+                                  title=f"{name} · {arms.name}")
+        recorded = dataclasses.replace(arms, real_urdf=Path(real_urdf))
+        metrics = _metrics(name, config, recorded, result, time.perf_counter() - start)
+        write_json(tmp / "metrics.json", metrics)
     progress(name, f"done: RMS error {np.round(metrics['tracking']['rms_error'], 6).tolist()} rad")
     return metrics
