@@ -96,25 +96,12 @@ class Rollout:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Rollout:
-        """Read a rollout written by :meth:`save`; errors name the file and the field."""
-        path = Path(path)
-        try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: not a rollout file: {exc}") from exc
-        with data:
-            version = int(data["format_version"]) if "format_version" in data else None
-            if version != ROLLOUT_FORMAT:
-                raise InputError(f"{path}: rollout format {version}, expected {ROLLOUT_FORMAT}")
-            kwargs = {}
-            for f in fields(cls):
-                if f.name == "meta":
-                    kwargs["meta"] = json.loads(str(data["meta_json"]))
-                elif f.name in data:
-                    kwargs[f.name] = data[f.name]
-                elif f.name not in _OPTIONAL:
-                    raise InputError(f"{path}: rollout file lacks field '{f.name}'")
-        return cls(**kwargs)
+        """Read a rollout written by :meth:`save`; every field is checked (shapes, finiteness,
+        format version) and an error names the file and the field
+        (:func:`~gp_ctc.sim.rollout_file.load_rollout`)."""
+        from .rollout_file import load_rollout
+
+        return load_rollout(path)
 
 
 def simulate(

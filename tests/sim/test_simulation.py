@@ -82,7 +82,7 @@ def test_rollout_layout_and_file_round_trip(nominal_2r, real_2r, tmp_path):
     back = Rollout.load(r.save(tmp_path / "r.npz"))
     assert np.array_equal(back.q, r.q) and back.meta == r.meta and back.gp_std is None
     (tmp_path / "junk.npz").write_bytes(b"nope")
-    with pytest.raises(ValueError, match="junk.npz: not a rollout file"):
+    with pytest.raises(ValueError, match="junk.npz: not a readable .npz rollout"):
         Rollout.load(tmp_path / "junk.npz")
 
 
