@@ -54,7 +54,7 @@ class _OnlineLearner:
         self.nominal, self.residual, self.opts = arms.nominal, residual, opts
         self.rng = np.random.default_rng(seed)
         self.noise = np.array([opts.q_noise, opts.dq_noise, opts.ddq_noise])
-        self.smoother = FixedLagSmoother(arms.nominal.nv, dt, opts.half_window)
+        self.smoother = FixedLagSmoother(arms.nominal.nv, dt, opts.online_half_window)
         self.updates = self.inserted = 0
         self.spread, self.staged = spread != "off", spread == "stages"
         self._queue: deque[tuple[int, tuple]] = deque()  # (joint, sample) updates not started
@@ -145,7 +145,7 @@ def online_result(
     passes, seconds, learning = [], 0.0, []
     for p in range(opts.online_passes):
         progress(scenario.name, f"pass {p + 1}/{opts.online_passes}, learning online")
-        learner.smoother = FixedLagSmoother(arms.nominal.nv, config.dt, opts.half_window)
+        learner.smoother = FixedLagSmoother(arms.nominal.nv, config.dt, opts.online_half_window)
         plant = config.plant_for(arms)
         with _bounded_steps():
             rollout, dt = timed_simulation(plant, config.controller(arms.nominal, residual),

@@ -40,8 +40,8 @@ class LearningOptions:
             targets, as with a real arm's logs) or ``model`` (the model difference
             ID_real − ID_nominal at the desired states plus noise, the report's idealisation).
             None: ``logs`` under encoder sensing, ``model`` under ideal sensing.
-        half_window: Savitzky–Golay half window L of the target estimates [samples] (encoder
-            sensing; online, targets arrive L steps late).
+        half_window: Savitzky–Golay half window L of the offline target estimates from logs
+            [samples] (encoder sensing).
         relative_noise: Torque-measurement noise std of the training data, relative to each
             joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
         n_test_trajectories: Held-out random trajectories for the test nMSE.
@@ -59,6 +59,11 @@ class LearningOptions:
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
             span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
             2R, the changed link lengths; docs/any-arm.md.
+        online_half_window: Online: the fixed-lag smoother's half window L [samples]: a target
+            for step k − L is formed at step k (encoder sensing). 15 (15 ms), shorter than the
+            offline 25: over seeds 0–19 of gp-online the worst joint went from 8.9× to 13.2× and
+            the median from 17.4× to 22.5× (noisier targets, but the learner sees a new region
+            10 ms sooner; docs/gp-notes.md).
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
         online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
@@ -94,6 +99,7 @@ class LearningOptions:
     sample_dt: float = 0.02
     training_data: str | None = None
     half_window: int = DEFAULT_HALF_WINDOW
+    online_half_window: int = 15
     relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
     objective: str = "dtc"
@@ -133,8 +139,9 @@ class LearningOptions:
         data = self.training_data or ("model" if sensing == "ideal" else "logs")
         if data not in TRAINING_DATA:
             raise InputError(f"unknown training_data '{data}'; choose from {TRAINING_DATA}")
-        if self.half_window < 2:
-            raise InputError(f"half_window must be >= 2 samples, got {self.half_window}")
+        for name in ("half_window", "online_half_window"):
+            if getattr(self, name) < 2:
+                raise InputError(f"{name} must be >= 2 samples, got {getattr(self, name)}")
         return dataclasses.replace(self, feature=feature, n_trajectories=n_traj, training_data=data,
                                    crossing_time=crossing, em_starts=starts)
 
