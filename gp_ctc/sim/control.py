@@ -72,6 +72,11 @@ class ComputedTorque:
         self._pin_model, self._pin_data = model.model, model.data
 
     @property
+    def last_query(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q̇, v) [rad, rad/s, rad/s²] at which the last command was corrected."""
+        return self._query
+
+    @property
     def last_std(self) -> np.ndarray:
         """The residual's std [N m], (nv,), where the last command was corrected (computed on
         first access: the control law uses only the mean, so a control step need not pay for
@@ -101,6 +106,7 @@ class ComputedTorque:
                 self._query, self._std = (q, dq, v), None
             else:
                 self.last_mean, self._std = self.residual.predict_step(q, dq, v)
+                self._query = (q, dq, v)
             u = u + self.last_mean
         return u
 

@@ -45,7 +45,9 @@ class Rollout:
             (N+1,): state estimation, control (GP prediction included) and the ``on_step``
             hook (learning); not the simulation of the sensors (noise, quantisation) or of
             the plant.
-        gp_std: Std of the learned residual torque at each step [N m], (N+1, nv), or None.
+        gp_std: Std of the learned residual torque at each step [N m], (N+1, nv), or None
+            (recorded after the step; for a residual that does not learn during the run,
+            predicted in one batch at the end).
         gp_mean: Mean of the learned residual torque added at each step [N m], or None.
         q_meas: Encoder positions the sensors reported [rad], (N+1, nv), or None (ideal
             sensing: the true q).
@@ -159,8 +161,13 @@ def simulate(
     nv = plant.nv
     Q, DQ, DDQ, U = (np.empty((n + 1, nv)) for _ in range(4))
     step_ns = np.empty(n + 1, dtype=np.int64)
-    learned = getattr(controller, "residual", None) is not None
+    residual = getattr(controller, "residual", None)
+    learned = residual is not None
     std, mean = (np.zeros((n + 1, nv)), np.zeros((n + 1, nv))) if learned else (None, None)
+    # a residual nothing changes during the run gets its stds in one batch at the end
+    batch_std = learned and on_step is None and hasattr(residual, "predict") and hasattr(
+        controller, "last_query")
+    queries = np.zeros((3, n + 1, nv)) if batch_std else None
     q = q_des[0].copy() if q0 is None else np.array(q0, dtype=np.float64)
     v = np.zeros(nv) if dq0 is None else np.array(dq0, dtype=np.float64)
     plant = as_plant(plant, substeps)
@@ -187,8 +194,11 @@ def simulate(
         step = clock() - t0
         U[k] = u
         if learned:
-            std[k] = controller.last_std  # type: ignore[attr-defined]
             mean[k] = controller.last_mean  # type: ignore[attr-defined]
+            if batch_std:
+                queries[:, k] = controller.last_query  # type: ignore[attr-defined]
+            else:
+                std[k] = controller.last_std  # type: ignore[attr-defined]
         a = plant.step(u, dt) if k < n else plant.acceleration(u)
         DDQ[k] = a
         if estimator is not None:
@@ -206,6 +216,8 @@ def simulate(
         q, v = plant.q, plant.dq
         if k % _CHECK_EVERY == 0 or k == n - 1:
             _check_finite(q, v, k, t, Q[: k + 1], DQ[: k + 1])
+    if batch_std:
+        std = residual.predict(*queries)[1]
     sensed = {} if estimator is None else {"q_meas": Z, "tau_meas": TAU, "dq_est": DQ_EST}
     return Rollout(t, Q, DQ, DDQ, U, q_des, dq_des, ddq_des, step_ns, std, mean, **sensed,
                    meta={"dt": dt, **sensors.settings()})

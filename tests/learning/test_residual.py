@@ -64,3 +64,20 @@ def test_the_mean_alone_equals_predict_step_s_mean(small_data):
             np.testing.assert_allclose(res.predict_mean_step(q, dq, ddq), res.predict_step(q, dq, ddq)[0],
                                        rtol=1e-8, atol=1e-10)  # summation order, alpha's size
         res.update(small_data.q[0], small_data.dq[0], small_data.ddq[0], small_data.y[0])
+
+
+def test_a_run_records_the_same_std_in_one_batch_as_step_by_step(small_data, arms):
+    """With a residual that does not learn during the run, the simulator predicts the recorded
+    stds in one batch at the end; they equal those read step by step (as when an on_step hook
+    may change the residual), and the run itself is the same."""
+    from gp_ctc import ComputedTorque, reference_trajectory, simulate
+
+    res = GPResidual(2, "periodic", 12, seed=0).fit(small_data)
+    traj = reference_trajectory(arms.nominal)
+    batch = simulate(arms.real, ComputedTorque(arms.nominal, residual=res), traj, duration=0.3)
+    steps = simulate(arms.real, ComputedTorque(arms.nominal, residual=res), traj, duration=0.3,
+                     on_step=lambda k, m: None)
+    np.testing.assert_array_equal(batch.q, steps.q)
+    # two formulas for the variance (a difference of near-equal terms): agreement to ~1e-8
+    np.testing.assert_allclose(batch.gp_std, steps.gp_std, rtol=1e-6, atol=1e-9)
+    assert batch.gp_std.shape == (301, 2) and np.all(batch.gp_std > 0)
