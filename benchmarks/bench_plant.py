@@ -222,7 +222,7 @@ def study(args, state: State, work: Path, flush) -> None:
     """Seed by seed (every arm at seed 0, then MuJoCo beside Pinocchio, then seed 1, ...), so
     that an interrupted study has whole seeds."""
     arms = list(args.arms) + ([TWO_R] if args.two_r else [])
-    for seed in range(args.seeds):
+    for seed in range(args.seed_from, args.seeds):
         for robot in arms:
             for prior, tag in (("zero", "b"), ("rigid_body+friction", "d")):
                 _attempt(state, f"{robot}/{seed}/{tag}", run_gp, robot, seed, args.m, args.quick,
@@ -457,6 +457,9 @@ def _load() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (default 5)")
+    parser.add_argument("--seed-from", type=int, default=0,
+                        help="run only seeds from this one on (to share seeds between two "
+                             "processes with separate --state folders; merge their runs.json)")
     parser.add_argument("--arms", nargs="+", default=["ur5", "panda"])
     parser.add_argument("--m", type=int, default=100, help="GP active points (default 100)")
     parser.add_argument("--no-2r", dest="two_r", action="store_false", help="skip the planar 2R")
