@@ -95,7 +95,9 @@ class _OnlineLearner:
     def _backlog(self) -> int:
         """The work items left: the updates not started at the mean number of items an update
         has taken so far (at least ``UPDATE_STAGES``), plus one for the update under way."""
-        per_update = max(UPDATE_STAGES, self.items / self._started) if self.staged and self._started else 1
+        per_update = 1.0
+        if self.staged and self._started:
+            per_update = max(UPDATE_STAGES, self.items / self._started)
         return math.ceil(len(self._queue) * per_update) + (self._current is not None)
 
     def _do_item(self) -> None:

@@ -77,13 +77,14 @@ class LearningOptions:
             application (50 updates = 250 ms at the default rate; a job takes ~10–50 ms of the
             worker's time, and the simulation runs several times faster than real time, so a
             shorter delay leaves background results late and thus unlike deferred ones).
-        online_spread: Online: spread a sample's GP updates evenly over the control steps
-            until the next sample instead of doing them all in the step that forms it:
-            ``joints`` (one joint's update at a time), ``stages`` (each joint's update in its
-            ``gp.UPDATE_STAGES`` stages of ~20–40 µs: window update, window downdate,
-            active-set decision with any re-optimisation work; ~25 % more work in all) or
-            ``off``. The same models, each joint's a few steps later. None: ``joints``, or
-            ``off`` with ``inline`` re-optimisation (which thus keeps its former results).
+        online_spread: Online: spread the learning work over the control steps instead of
+            doing a sample's updates in the step that forms it: a queue of work items, of which
+            each step does ⌈backlog / online_update_every⌉ (``learning.online``): ``stages``
+            (one stage of a GP update at a time: the ordinary update is one stage of ~0.1 ms;
+            an insertion, a deletion, a re-optimisation's submission and each 50 window points
+            of a refactorisation add one), ``joints`` (one joint's whole update at a time) or
+            ``off``. The same models up to rounding, each joint's a few steps later. None:
+            ``stages``, or ``off`` with ``inline`` re-optimisation.
         online_passes: Online: how many times the reference trajectory is run in a row.
         online_novelty: Online: insert a sample whose GP prior variance given the active set
             exceeds this fraction of the signal variance, even if its error is small. 0.01
