@@ -31,7 +31,8 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["atomic_output", "check_output_folder", "folder_lock", "remove_leftovers", "run_folder",
+__all__ = [
+    "replace_folder","atomic_output", "check_output_folder", "folder_lock", "remove_leftovers", "run_folder",
            "write_text_atomic"]
 
 
@@ -178,6 +179,19 @@ def _sibling(out: Path, kind: str) -> Path:
     return out.parent / f".{out.name}.{kind}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
+def replace_folder(new: Path, out: Path, old: Path) -> None:
+    """Put the finished folder ``new`` at ``out``: a previous ``out`` is renamed to ``old``
+    (a sibling), then removed, so ``out`` holds one whole version at every instant but the one
+    between the two renames."""
+    if out.is_dir():
+        shutil.rmtree(old, ignore_errors=True)
+        os.rename(out, old)
+        os.rename(new, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(new, out)
+
+
 @contextmanager
 def run_folder(
     out: str | os.PathLike,
@@ -206,13 +220,7 @@ def run_folder(
             raise InputError(f"{flag} {out}: cannot create {tmp}: {exc.strerror or exc}") from exc
         try:
             yield tmp, out
-            if out.is_dir():
-                old = _sibling(out, "old")
-                os.rename(out, old)
-                os.rename(tmp, out)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.rename(tmp, out)
+            replace_folder(tmp, out, _sibling(out, "old"))
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)

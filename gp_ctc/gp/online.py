@@ -33,7 +33,6 @@ __all__ = [
     "drain",
     "empty_state",
     "online_add",
-    "online_finish",
     "online_finish_work",
     "online_step",
     "refactor",
@@ -320,25 +319,11 @@ class Pushed(NamedTuple):
 def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
     """First part of :func:`online_step`: the point's prediction error under the current model,
     and its entry into the window (:func:`_slide`). ``alpha`` is left stale until
-    :func:`online_finish` (which recomputes it)."""
+    :func:`online_finish_work` (which recomputes it)."""
     k = rbf_point(x, st.Xa, st.lengthscales, st.signal_var)
     err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
     _slide(st, x, y, k)
     return Pushed(x, y, k, err, idx)
-
-
-def online_finish(
-    st: OnlineState,
-    pushed: Pushed,
-    budget: int,
-    threshold: float,
-    min_cond_var: float = MIN_COND_VAR,
-    novelty: float = 0.0,
-) -> bool:
-    """Second part of :func:`online_step` (after :func:`online_add`): the insertion of the
-    point into the active set (and a deletion above ``budget``); returns whether it was
-    inserted."""
-    return drain(online_finish_work(st, pushed, budget, threshold, min_cond_var, novelty))
 
 
 def online_finish_work(
@@ -349,7 +334,9 @@ def online_finish_work(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> Generator[None, None, bool]:
-    """:func:`online_finish` in stages (a generator returning whether the point was inserted):
+    """Second part of :func:`online_step` (after :func:`online_add`), in stages: a generator
+    returning whether the point was inserted into the active set (a deletion follows above
+    ``budget``):
     the decision; the insertion, if any, in two stages of its own; the deletion above
     ``budget``, if any, in two more. Between stages the state is a consistent model."""
     x, y, k, err, idx = pushed
@@ -379,7 +366,7 @@ def online_step(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> bool:
-    """One online update (:func:`online_add`, then :func:`online_finish`); returns whether ``x``
+    """One online update (:func:`online_add`, then :func:`online_finish_work`); returns whether ``x``
     became active.
 
     The point enters the window; it is inserted when the set is empty or
@@ -403,7 +390,8 @@ def online_step(
     Returns:
         True if the point was inserted.
     """
-    return online_finish(st, online_add(st, x, y, idx), budget, threshold, min_cond_var, novelty)
+    return drain(online_finish_work(st, online_add(st, x, y, idx), budget, threshold,
+                                    min_cond_var, novelty))
 
 
 def _conditional_var(st: OnlineState, l_row: np.ndarray) -> float:

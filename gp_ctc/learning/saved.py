@@ -14,6 +14,7 @@ import numpy as np
 from ..arms.pairs import ArmPair
 from ..arms.robot import RobotModel
 from ..errors import InputError
+from ..files import replace_folder
 from ..progress import QUIET, Progress
 from ..scenarios import RunConfig, Scenario, ScenarioResult, nominal_model_result, timed_simulation
 from ..sim.logs import SensorLog
@@ -108,16 +109,9 @@ def _save_whole(residual: GPResidual, report: dict, out: Path) -> None:
         os.chmod(tmp, 0o777 & ~_umask())  # the usual folder permissions, not mkdtemp's private 0700
         residual.save(tmp)
         (tmp / "fit.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-        if out.exists():
-            if not out.is_dir():
-                raise InputError(f"{out}: exists and is not a folder")
-            old = out.with_name(f".{out.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        if out.exists() and not out.is_dir():
+            raise InputError(f"{out}: exists and is not a folder")
+        replace_folder(tmp, out, out.with_name(f".{out.name}.old"))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
