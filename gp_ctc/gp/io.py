@@ -10,6 +10,7 @@ import numpy as np
 from ..archive import MAX_NPZ_BYTES, check_array, check_factor, check_int, check_positive, read_npz
 from ..errors import InputError
 from ..files import atomic_output
+from .linalg import solve_lower
 from .multi import MultiOutputSparseGP
 from .online import OnlineState
 from .options import FitOptions, OnlineOptions
@@ -19,7 +20,8 @@ from .state import SparseGPState
 
 __all__ = ["FORMAT_VERSION", "load_model", "save_model"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""Version 2 stores an online state's ``L_M`` (version 1: ``L_A = L L_M``, still read)."""
 _PARAM_KEYS = ("lengthscales", "signal_var", "noise_var")
 _SIGNATURE = inspect.signature(SparseGP.__init__).parameters
 _GROUPS = {"fitting": FitOptions, "online": OnlineOptions}
@@ -113,6 +115,8 @@ def _state_from(arrs: dict, p: str) -> SparseGPState:
         vals = {k: np.array(arrs[f"{p}post/{k}"]) for k in Posterior._fields}
         posterior = Posterior(**{**vals, **{k: float(vals[k]) for k in _FLOATS}})
     if f"{p}online/Xa" in arrs:
+        if f"{p}online/LM" not in arrs:  # format version 1: L_A = L L_M
+            arrs = {**arrs, f"{p}online/LM": solve_lower(arrs[f"{p}online/L"], arrs[f"{p}online/LA"])}
         vals = {f.name: np.array(arrs[f"{p}online/{f.name}"]) for f in dataclasses.fields(OnlineState)}
         vals.update({k: float(vals[k]) for k in _FLOATS})
         online = OnlineState(**{**vals, "head": int(vals["head"]), "count": int(vals["count"])})
@@ -174,9 +178,9 @@ def load_model(path, max_bytes: int = MAX_NPZ_BYTES) -> SparseGP | MultiOutputSp
     if "format_version" not in arrs or "kind" not in arrs:
         raise InputError(f"{path}: not a gp_ctc.gp model file (no format_version/kind field)")
     version = check_int(path, "format_version", arrs["format_version"])
-    if version != FORMAT_VERSION:
+    if version not in (1, FORMAT_VERSION):
         raise InputError(f"{path}: unsupported format_version {version} "
-                         f"(this library reads version {FORMAT_VERSION})")
+                         f"(this library reads versions 1 to {FORMAT_VERSION})")
     if arrs["kind"].dtype.kind != "U" or arrs["kind"].ndim != 0:
         raise InputError(f"{path}: field 'kind' must be a string")
     kind = str(arrs["kind"])
@@ -272,15 +276,17 @@ def _check_state(path, arrs: dict, p: str) -> None:
     if any(key.startswith(f"{p}post/") for key in arrs):
         _check_predictor(path, arrs, f"{p}post/", d, m, ())
     if any(key.startswith(f"{p}online/") for key in arrs):
-        _check_predictor(path, arrs, f"{p}online/", d, None, ("ya", "b"))
+        legacy = f"{p}online/LA" in arrs and f"{p}online/LM" not in arrs  # format version 1
+        _check_predictor(path, arrs, f"{p}online/", d, None, ("ya", "b"), "LA" if legacy else "LM")
         _check_online_buffers(path, arrs, f"{p}online/", d)
 
 
 def _check_predictor(path, arrs: dict, q: str, d: int | None, m: int | None,
-                     vectors: tuple[str, ...]) -> None:
+                     vectors: tuple[str, ...], factor: str = "LA") -> None:
     """The fields a Posterior and an OnlineState share: Xa (m, d), hyperparameters, jitter,
-    the Cholesky factors L and LA (m, m) and the weights alpha (m,)."""
-    for key in ("Xa", "lengthscales", "signal_var", "noise_var", "jitter", "L", "LA", "alpha"):
+    the Cholesky factors L and ``factor`` (LA, or an online state's LM; (m, m)) and the
+    weights alpha (m,)."""
+    for key in ("Xa", "lengthscales", "signal_var", "noise_var", "jitter", "L", factor, "alpha"):
         if f"{q}{key}" not in arrs:
             raise InputError(f"{path}: field '{q}{key}' is missing")
     if d is None:
@@ -292,7 +298,7 @@ def _check_predictor(path, arrs: dict, q: str, d: int | None, m: int | None,
     check_positive(path, f"{q}noise_var", arrs[f"{q}noise_var"])
     check_array(path, f"{q}jitter", arrs[f"{q}jitter"], (), nonnegative=True)
     check_factor(path, f"{q}L", arrs[f"{q}L"], m)
-    check_factor(path, f"{q}LA", arrs[f"{q}LA"], m)
+    check_factor(path, f"{q}{factor}", arrs[f"{q}{factor}"], m)
     for key in ("alpha", *vectors):
         check_array(path, f"{q}{key}", arrs.get(f"{q}{key}"), (m,))
     if f"{q}ids" in arrs:

@@ -14,6 +14,7 @@ __all__ = [
     "chol_append",
     "chol_delete",
     "chol_lowrank",
+    "lowrank_factor",
     "chol_rank1",
     "safe_cholesky",
     "solve_lower",
@@ -199,10 +200,10 @@ def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
 def chol_lowrank(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
     """Factor of ``L L^T + Z diag(signs) Z^T`` (a few up- and downdates at once).
 
-    With ``G = L^-1 Z`` the factor is ``L chol(I + G diag(signs) G^T)``: one triangular solve
-    with r right-hand sides, one m x m LAPACK Cholesky and one matrix product. For the online
-    window's add-and-evict (r = 2) this is half the time of two :func:`chol_rank1` calls at
-    m = 50 and agrees with them to rounding.
+    ``L @ lowrank_factor(L, Z, signs)``: one triangular solve with r right-hand sides, one
+    m x m LAPACK Cholesky and one matrix product. For the online window's add-and-evict
+    (r = 2) this is half the time of two :func:`chol_rank1` calls at m = 50 and agrees with
+    them to rounding.
 
     Args:
         L: Lower factor, shape (m, m).
@@ -216,16 +217,28 @@ def chol_lowrank(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
         CholeskyError: If the modified matrix is not (numerically) positive definite, or not
             finite.
     """
-    m = L.shape[0]
-    if m == 0:
+    if L.shape[0] == 0:
         return L.copy()
+    return L @ lowrank_factor(L, Z, signs)
+
+
+def lowrank_factor(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
+    """The factor ``C = chol(I + G diag(signs) G^T)``, ``G = L^-1 Z``, for which ``L @ C`` is
+    the factor of ``L L^T + Z diag(signs) Z^T`` (:func:`chol_lowrank` in two parts, so that a
+    control loop can do them in two steps). Shapes as :func:`chol_lowrank`'s, m >= 1.
+
+    Raises:
+        CholeskyError: If the modified matrix is not (numerically) positive definite, or not
+            finite.
+    """
+    m = L.shape[0]
     G = solve_lower(L, Z)
     C = (G * signs) @ G.T
     C.reshape(-1)[:: m + 1] += 1.0
     Lc, info = lapack.dpotrf(C.T, lower=1, clean=1)  # the Fortran-ordered view: no copy
     if info != 0 or not np.isfinite(Lc[-1, -1]):  # a NaN reaches the last pivot
         raise CholeskyError("low-rank downdate makes the matrix indefinite")
-    return L @ Lc
+    return Lc
 
 
 def chol_delete(L: np.ndarray, i: int) -> np.ndarray:

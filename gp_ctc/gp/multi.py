@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InputError
 from ._checks import check_point, check_X
+from .means import MeanStack
 from .predictor import PointPredictor
 from .sparse import SparseGP
 
@@ -44,6 +45,16 @@ class MultiOutputSparseGP:
             self.settings = SparseGP(**kwargs).settings  # validates the arguments once, early
             self.models_ = []
         self._predictor: PointPredictor | None = None
+        self._means: MeanStack | None = None
+        self._stale: set[int] = set()  # outputs changed since the mean stack last saw them
+
+    def _changed(self, k: int | None = None) -> None:
+        """Output ``k`` (None: every output) has changed: the predictors must see it."""
+        self._predictor = None
+        if k is None:
+            self._means = None
+        else:
+            self._stale.add(k)
 
     def _outputs(self, p: int) -> list[SparseGP]:
         """Models for p outputs: fresh ones from the shared settings, or the given ones."""
@@ -79,7 +90,8 @@ class MultiOutputSparseGP:
         models = self._outputs(Y.shape[1])
         for k, g in enumerate(models):
             g.fit(X, Y[:, k], active)
-        self.models_, self._predictor = models, None
+        self.models_ = models
+        self._changed()
         return self
 
     def _check(self) -> None:
@@ -114,6 +126,20 @@ class MultiOutputSparseGP:
                                              all(g.n_updates_ == 0 for g in self.models_))
         return self._predictor
 
+    def predict_mean_point(self, x: np.ndarray) -> np.ndarray:
+        """Means alone, shape (p,), at an unchecked float64 ``x`` of shape (d,): the control
+        law's path (a :class:`~gp_ctc.gp.means.MeanStack`; an online update of one output
+        refreshes that output's row only)."""
+        self._check()
+        means = self._means
+        if means is None:
+            means = self._means = MeanStack([g.mean_terms_ for g in self.models_])
+            self._stale.clear()
+        while self._stale:
+            k = self._stale.pop()
+            means.refresh(k, *self.models_[k].mean_terms_)
+        return means(x)
+
     def predict_one(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Mean and latent std at one input ``x`` (d,), each of shape (p,)."""
         pred = self.point_predictor()
@@ -132,7 +158,7 @@ class MultiOutputSparseGP:
             self.models_ = self._outputs(len(yv))
         if len(yv) != len(self.models_):
             raise InputError(f"y has shape {yv.shape}, expected ({len(self.models_)},)")
-        self._predictor = None
+        self._changed()
         return np.array([g.update(x, yk) for g, yk in zip(self.models_, yv, strict=True)])
 
     def update_output(self, k: int, x, y, finish: bool = True) -> bool:
@@ -144,14 +170,14 @@ class MultiOutputSparseGP:
         :meth:`SparseGP.update` does (:meth:`finish_output` does the others).
         """
         self._output(k)
-        self._predictor = None
+        self._changed(k)
         return self.models_[k].update(x, y, finish)
 
     def finish_output(self, k: int, stages: int | None = None) -> bool:
         """The next ``stages`` stages (None: all) of output ``k``'s unfinished update; returns
         whether its point was inserted (:meth:`SparseGP.finish_update`)."""
         self._output(k)
-        self._predictor = None
+        self._changed(k)
         return self.models_[k].finish_update(stages)
 
     def output_pending(self, k: int) -> bool:

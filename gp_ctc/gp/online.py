@@ -2,23 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Generator
 from dataclasses import dataclass
 from typing import NamedTuple, TypeVar
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .kernel import rbf, rbf_point
 from .linalg import (
     CholeskyError,
     chol_append,
     chol_delete,
-    chol_lowrank,
-    chol_rank1,
+    lowrank_factor,
     safe_cholesky,
     solve_lower,
+    solve_lower_t,
 )
 from .options import MIN_COND_VAR
 from .posterior import Posterior
@@ -32,7 +32,7 @@ __all__ = [
     "active_deletion_scores",
     "drain",
     "empty_state",
-    "online_add",
+    "online_add_work",
     "online_finish_work",
     "online_step",
     "refactor",
@@ -48,14 +48,20 @@ class OnlineState:
 
     The state keeps, for the active set I (m points) and a ring buffer W of the last w points,
     ``K_uf = K_{I,W}`` (m, w, in a row buffer), ``b = K_uf y_W``, ``L = chol(K_I + jitter I)`` and
-    ``L_A = chol(s2 (K_I + jitter I) + K_uf K_uf^T)``, all maintained without refactorising:
+    ``L_M = chol(M)``, ``M = V V^T + s2 I``, ``V = L^-1 K_uf``, the factors the batch fit uses
+    (``A = s2 (K_I + jitter I) + K_uf K_uf^T = L M L^T``; ``alpha = A^-1 b``). ``A`` itself is
+    not factorised: on the 2R's online run its condition number reaches 1e17-1e19, beyond
+    double precision, while M's stays near 1e6 (its eigenvalues are at least s2). All are
+    maintained without refactorising:
 
-    * a new window point is a rank-one update of ``L_A``; once the window is full, the new point
-      in and the oldest out are one rank-two modification
-      (:func:`~gp_ctc.gp.linalg.chol_lowrank`): O(m^2 r) work, one m x m Cholesky and one
-      m x m matrix product;
-    * inserting an active point appends a row/column to ``L`` and ``L_A``, O(w m);
-    * deleting an active point removes a row/column (a rank-one update of the trailing block)
+    * a new window point is a rank-one update of ``L_M`` (with ``v = L^-1 k``); once the
+      window is full, the new point in and the oldest out are one rank-two modification
+      (:func:`~gp_ctc.gp.linalg.chol_lowrank`): triangular solves with two right-hand sides,
+      one m x m Cholesky and one m x m matrix product;
+    * inserting an active point appends a row/column to ``L`` and ``L_M``, O(w m), the new
+      row of ``V`` formed from ``K_uf`` without V itself;
+    * deleting an active point removes a row/column of ``L`` (a rank-one update of its
+      trailing block) and of ``L L_M`` (the same), ``L_M`` recovered by a triangular solve,
       plus an O(w m) copy of ``K_uf``.
     """
 
@@ -66,9 +72,9 @@ class OnlineState:
     Xa: np.ndarray  # (m, d)
     ya: np.ndarray  # (m,)
     ids: np.ndarray  # (m,) int64 global indices of the active points
-    L: np.ndarray  # (m, m)
-    LA: np.ndarray  # (m, m)
-    b: np.ndarray  # (m,)
+    L: np.ndarray  # (m, m) chol(K_I + jitter I)
+    LM: np.ndarray  # (m, m) chol(V V^T + s2 I), V = L^-1 K_uf
+    b: np.ndarray  # (m,) K_uf y_W
     alpha: np.ndarray  # (m,)
     Kbuf: np.ndarray  # (capacity >= m, w); rows [:m] hold K_uf, zero in empty window slots
     Xw: np.ndarray  # (w, d) ring buffer
@@ -104,8 +110,8 @@ def refactor(st: OnlineState, params: dict | None = None) -> None:
     drain(refactor_work(st, params))
 
 
-def refactor_work(st: OnlineState, params: dict | None = None,
-                  chunk: int | None = None) -> Generator[None, None, None]:
+def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None = None,
+                  extra: tuple[np.ndarray, float, int] | None = None) -> Generator[None, None, None]:
     """:func:`refactor` as a sequence of stages (a generator: one stage per ``next``).
 
     With ``chunk`` the kernel between the active set and the window is computed ``chunk``
@@ -114,19 +120,26 @@ def refactor_work(st: OnlineState, params: dict | None = None,
     stage. The state is only
     written in the last stage, so in between it is the old, consistent model, and a
     factorisation that fails (``CholeskyError``) leaves it unchanged. Nothing else may change
-    the state until the generator is exhausted.
+    the state until the generator is exhausted. ``extra = (x, y, idx)`` makes a new (windowed)
+    point active in the same refactorisation.
     """
+    Xa, ya, ids = st.Xa, st.ya, st.ids
+    if extra is not None:
+        x, y, idx = extra
+        Xa, ya, ids = np.vstack([Xa, x]), np.append(ya, y), np.append(ids, np.int64(idx))
     if params is None:
         ls, sf2, sn2 = st.lengthscales, st.signal_var, st.noise_var
     else:
         ls = np.asarray(params["lengthscales"], float).copy()
         sf2, sn2 = float(params["signal_var"]), float(params["noise_var"])
-    m, w = len(st.ya), len(st.yw)
+    m, w = len(ya), len(st.yw)
     Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), w))
+    active = (Xa, ya, ids)
     if m == 0:
-        _commit(st, (ls, sf2, sn2), Kbuf, np.zeros((0, 0)), 0.0, np.zeros((0, 0)), np.zeros(0))
+        _commit(st, (ls, sf2, sn2), active, Kbuf, np.zeros((0, 0)), 0.0, np.zeros((0, 0)),
+                np.zeros(0))
         return
-    L, jitter = safe_cholesky(rbf(st.Xa, st.Xa, ls, sf2))
+    L, jitter = safe_cholesky(rbf(Xa, Xa, ls, sf2))
     cols = np.flatnonzero(st.valid)
     step = len(cols) if chunk is None else max(1, int(chunk))
     V = np.empty((m, len(cols)))
@@ -134,7 +147,7 @@ def refactor_work(st: OnlineState, params: dict | None = None,
         if chunk is not None:
             yield
         part = cols[start : start + step]
-        Kbuf[:m, part] = Kuf = rbf(st.Xa, st.Xw[part], ls, sf2)
+        Kbuf[:m, part] = Kuf = rbf(Xa, st.Xw[part], ls, sf2)
         V[:, start : start + step] = solve_lower(L, Kuf)
     if chunk is not None:
         yield
@@ -143,15 +156,16 @@ def refactor_work(st: OnlineState, params: dict | None = None,
     LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")
     if chunk is not None:
         yield
-    _commit(st, (ls, sf2, sn2), Kbuf, L, jitter, L @ LM, Kbuf[:m] @ st.yw)
+    _commit(st, (ls, sf2, sn2), active, Kbuf, L, jitter, LM, Kbuf[:m] @ st.yw)
 
 
-def _commit(st: OnlineState, params: tuple, Kbuf: np.ndarray, L: np.ndarray, jitter: float,
-            LA: np.ndarray, b: np.ndarray) -> None:
+def _commit(st: OnlineState, params: tuple, active: tuple, Kbuf: np.ndarray, L: np.ndarray,
+            jitter: float, LM: np.ndarray, b: np.ndarray) -> None:
     """Write a refactorisation's results (``alpha`` first: its failure changes nothing)."""
-    alpha = _solve_A(LA, b)
+    alpha = _solve_A(L, LM, b)
     st.lengthscales, st.signal_var, st.noise_var = params
-    st.Kbuf, st.L, st.jitter, st.LA, st.b, st.alpha = Kbuf, L, jitter, LA, b, alpha
+    st.Xa, st.ya, st.ids = active
+    st.Kbuf, st.L, st.jitter, st.LM, st.b, st.alpha = Kbuf, L, jitter, LM, b, alpha
 
 
 def drain(work: Generator[None, None, T]) -> T:
@@ -197,81 +211,84 @@ def state_from_data(
 
 
 def _refresh_alpha(st: OnlineState) -> None:
-    """``alpha = A^-1 b`` from the factor ``L_A``."""
-    st.alpha = _solve_A(st.LA, st.b)
+    """``alpha = A^-1 b`` from the factors ``L`` and ``L_M``."""
+    st.alpha = _solve_A(st.L, st.LM, st.b)
 
 
-def _solve_A(LA: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``A^-1 b`` from the factor ``L_A`` of ``A``."""
+def _solve_A(L: np.ndarray, LM: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A^-1 b = L^-T M^-1 L^-1 b`` from the factors ``L`` and ``L_M`` of ``A = L M L^T``."""
     if len(b) == 0:
         return np.zeros(0)
-    if LA.flags.c_contiguous:  # its Fortran-ordered transpose, an upper factor: no copy
-        alpha, info = lapack.dpotrs(LA.T, b, lower=0)
-    else:
-        alpha, info = lapack.dpotrs(LA, b, lower=1)
-    if info != 0:
-        raise CholeskyError(f"dpotrs failed (info={info})")
-    return alpha
+    return solve_lower_t(L, solve_lower_t(LM, solve_lower(LM, solve_lower(L, b))))
 
 
 _SLIDE = np.array([1.0, -1.0])  # the new point in, the oldest out
+_ENTER = np.array([1.0])  # the new point in, the window not yet full
 
 
-def _slide(st: OnlineState, x: np.ndarray, y: float, k: np.ndarray) -> None:
+def _slide_work(st: OnlineState, x: np.ndarray, y: float,
+                k: np.ndarray) -> Generator[None, None, None]:
     """The point ``(x, y)`` with kernel column ``k = k_I(x)`` enters the window; when the window
-    is full the oldest point leaves it in the same step: one rank-two modification of ``L_A``
-    (:func:`~gp_ctc.gp.linalg.chol_lowrank`; rank one while the window fills) and of ``b``.
+    is full the oldest point leaves it in the same step: one rank-two modification of ``L_M``
+    (:func:`~gp_ctc.gp.linalg.chol_lowrank`, rank one while the window fills) and of ``b``.
+    Two stages: the modification's small factor (the state unchanged), then its application.
     A modification that fails (the downdate lost its digits) rebuilds the factors."""
     slot, m = st.head, len(k)
     full = st.count == len(st.yw)
-    ok = True
+    factor = None
     if m:
-        try:
-            if full:
-                Z = np.empty((m, 2))
-                Z[:, 0], Z[:, 1] = k, st.Kbuf[:m, slot]
-                st.LA = chol_lowrank(st.LA, Z, _SLIDE)
-                st.b = st.b + (k * y - Z[:, 1] * st.yw[slot])
-            else:
-                st.LA = chol_rank1(st.LA, k, 1.0)
-                st.b = st.b + k * y
-        except CholeskyError:
-            ok = False
-            st.b = st.b + k * y - (st.Kbuf[:m, slot] * st.yw[slot] if full else 0.0)
+        Z = np.empty((m, 2 if full else 1))
+        Z[:, 0] = k
+        if full:
+            Z[:, 1] = st.Kbuf[:m, slot]
+        with contextlib.suppress(CholeskyError):  # M + v v^T - v_old v_old^T, v = L^-1 k
+            factor = lowrank_factor(st.LM, solve_lower(st.L, Z), _SLIDE if full else _ENTER)
+    yield
+    if m:
+        st.b = st.b + k * y - (st.Kbuf[:m, slot] * st.yw[slot] if full else 0.0)
+        if factor is not None:
+            st.LM = st.LM @ factor
         st.Kbuf[:m, slot] = k
     st.Xw[slot], st.yw[slot], st.valid[slot] = x, y, True
     st.head = (slot + 1) % len(st.yw)
     st.count = min(st.count + 1, len(st.yw))
-    if not ok:
+    if m and factor is None:
         refactor(st)
 
 
 def _insert_work(
     st: OnlineState, x: np.ndarray, y: float, kI: np.ndarray, l_row: np.ndarray, idx: int,
-    min_cond_var: float,
+    min_cond_var: float, chunk: int | None = None,
 ) -> Generator[None, None, bool]:
     """Make the (already windowed) point ``x`` (with ``kI = k_I(x)``, ``l_row = L^-1 kI``)
-    active; returns False if it is (near-)redundant. Two stages: the point's kernel row over
-    the window; the factors' new rows and the state's update."""
+    active; returns False if it is (near-)redundant. Two stages: the point's row of ``V``
+    over the window; the factors' new rows and the state's update.
+
+    With the new row ``[l_row, sqrt(c)]`` of ``L`` (``c = k(x, x) + jitter - |l_row|^2``, the
+    conditional variance) the new row of ``V`` is ``v = (k_W - K_uf^T L^-T l_row) / sqrt(c)``
+    and ``M`` gains the column ``[V v; |v|^2 + s2]``, ``V v = L^-1 K_uf v``: its Schur
+    complement is at least s2. Should ``L_M``'s new row fail all the same, a
+    refactorisation with the point follows, in stages of ``chunk`` window points
+    (:func:`refactor_work`)."""
     sf2, sn2 = st.signal_var, st.noise_var
     m = len(kI)
     kjj = sf2 + st.jitter
-    if not kjj - float(l_row @ l_row) > min_cond_var * sf2:
+    cond = kjj - float(l_row @ l_row)
+    if not cond > min_cond_var * sf2:
         return False
     kW = rbf_point(x, st.Xw, st.lengthscales, sf2)
     kW[~st.valid] = 0.0
-    cross, corner = st.Kbuf[:m] @ kW + sn2 * kI, float(kW @ kW) + sn2 * kjj
+    Kuf = st.Kbuf[:m]
+    v = kW - solve_lower_t(st.L, l_row) @ Kuf if m else kW.copy()
+    v /= math.sqrt(cond)
     yield
     try:
-        LA = chol_append(st.LA, cross, corner)
+        LM = chol_append(st.LM, solve_lower(st.L, Kuf @ v), float(v @ v) + sn2)
         L = chol_append(st.L, kI, kjj, l_row)
     except CholeskyError:
-        # the Schur complement of A lost all its digits to cancellation (very long lengthscales
-        # or a huge signal variance): add the point and rebuild from the stable V / L_M factors
-        _append_point(st, x, y, idx)
-        refactor(st)
+        yield from refactor_work(st, None, chunk, extra=(x, y, idx))
         return True
-    st.L, st.LA = L, LA
+    st.L, st.LM = L, LM
     st.b = np.append(st.b, kW @ st.yw)
     if m == len(st.Kbuf):
         st.Kbuf = np.vstack([st.Kbuf, np.zeros_like(st.Kbuf)])
@@ -288,13 +305,15 @@ def _append_point(st: OnlineState, x: np.ndarray, y: float, idx: int) -> None:
 
 
 def _delete_work(st: OnlineState) -> Generator[None, None, None]:
-    """Remove the active point with the smallest eq.-28 score, with Cholesky downdates of ``L``
-    and ``L_A``; two stages (the state changes in the second)."""
+    """Remove the active point with the smallest eq.-28 score: row and column ``i`` leave
+    ``L`` and ``L L_M`` (the factor of ``A``; :func:`~gp_ctc.gp.linalg.chol_delete`, a
+    rank-one update), ``L_M = L^-1 (L L_M)`` after. Two stages (the state changes in the
+    second)."""
     i = int(np.argmin(active_deletion_scores(st)))
     L = chol_delete(st.L, i)
     yield
     m = len(st.ya)
-    st.L, st.LA = L, chol_delete(st.LA, i)
+    st.L, st.LM = L, solve_lower(L, chol_delete(st.L @ st.LM, i))
     st.Kbuf[i : m - 1] = st.Kbuf[i + 1 : m]
     st.b, st.Xa, st.ya, st.ids = (np.concatenate([a[:i], a[i + 1 :]])
                                   for a in (st.b, st.Xa, st.ya, st.ids))
@@ -316,13 +335,14 @@ class Pushed(NamedTuple):
     idx: int  # global index of the point
 
 
-def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
-    """First part of :func:`online_step`: the point's prediction error under the current model,
-    and its entry into the window (:func:`_slide`). ``alpha`` is left stale until
-    :func:`online_finish_work` (which recomputes it)."""
+def online_add_work(st: OnlineState, x: np.ndarray, y: float,
+                    idx: int) -> Generator[None, None, Pushed]:
+    """First part of :func:`online_step`, in two stages: the point's prediction error under the
+    current model, and its entry into the window (:func:`_slide_work`). ``alpha`` is left stale
+    until :func:`online_finish_work` (which recomputes it)."""
     k = rbf_point(x, st.Xa, st.lengthscales, st.signal_var)
     err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
-    _slide(st, x, y, k)
+    yield from _slide_work(st, x, y, k)
     return Pushed(x, y, k, err, idx)
 
 
@@ -333,12 +353,14 @@ def online_finish_work(
     threshold: float,
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
+    chunk: int | None = None,
 ) -> Generator[None, None, bool]:
-    """Second part of :func:`online_step` (after :func:`online_add`), in stages: a generator
+    """Second part of :func:`online_step` (after :func:`online_add_work`), in stages: a generator
     returning whether the point was inserted into the active set (a deletion follows above
     ``budget``):
     the decision; the insertion, if any, in two stages of its own; the deletion above
-    ``budget``, if any, in two more. Between stages the state is a consistent model."""
+    ``budget``, if any, in two more (an insertion that needs a refactorisation does it in stages
+    of ``chunk`` window points). Between stages the state is a consistent model."""
     x, y, k, err, idx = pushed
     inserted = False
     l_row = solve_lower(st.L, k) if novelty > 0.0 and len(k) else None
@@ -347,7 +369,7 @@ def online_finish_work(
         l_row = solve_lower(st.L, k) if l_row is None else l_row
         _refresh_alpha(st)  # a consistent model until the insertion's stages
         yield
-        inserted = yield from _insert_work(st, x, y, k, l_row, idx, min_cond_var)
+        inserted = yield from _insert_work(st, x, y, k, l_row, idx, min_cond_var, chunk)
         if inserted and len(st.ya) > budget:
             _refresh_alpha(st)
             yield
@@ -366,8 +388,8 @@ def online_step(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> bool:
-    """One online update (:func:`online_add`, then :func:`online_finish_work`); returns whether ``x``
-    became active.
+    """One online update (:func:`online_add_work`, then :func:`online_finish_work`); returns
+    whether ``x`` became active.
 
     The point enters the window; it is inserted when the set is empty or
     ``|y - mu(x)| > threshold * sqrt(noise_var)`` (the ME criterion, eq. 27), or, with
@@ -390,8 +412,8 @@ def online_step(
     Returns:
         True if the point was inserted.
     """
-    return drain(online_finish_work(st, online_add(st, x, y, idx), budget, threshold,
-                                    min_cond_var, novelty))
+    pushed = drain(online_add_work(st, x, y, idx))
+    return drain(online_finish_work(st, pushed, budget, threshold, min_cond_var, novelty))
 
 
 def _conditional_var(st: OnlineState, l_row: np.ndarray) -> float:
@@ -400,6 +422,7 @@ def _conditional_var(st: OnlineState, l_row: np.ndarray) -> float:
 
 
 def state_posterior(st: OnlineState) -> Posterior:
-    """The current predictor (shares arrays with the state; treat as read-only)."""
-    return Posterior(st.Xa, st.lengthscales, st.signal_var, st.noise_var, st.L, st.LA,
+    """The current predictor (shares arrays with the state; treat as read-only; its ``L_A``
+    is the product ``L L_M``, made here)."""
+    return Posterior(st.Xa, st.lengthscales, st.signal_var, st.noise_var, st.L, st.L @ st.LM,
                      st.alpha, st.jitter)

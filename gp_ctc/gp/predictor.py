@@ -50,16 +50,6 @@ class _Point:
         """Build the inverse rows (O(m^3) once; each evaluation then O(m^2))."""
         self.P = inverse_rows(self.post)
 
-    def mean(self, x: np.ndarray) -> float:
-        """Mean alone at ``x`` (d,) (eq. 23)."""
-        if self.m == 0:
-            return 0.0
-        diff = self.Za - x * self.inv_ls
-        e = np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
-        if self.P is not None:
-            return float(self.P[0] @ e)
-        return self.post.signal_var * float(e @ self.post.alpha)
-
     def __call__(self, x: np.ndarray) -> tuple[float, float]:
         """Mean and latent std at ``x`` (d,) (eq. 23-24)."""
         post, m = self.post, self.m
@@ -161,17 +151,6 @@ class PointPredictor:
             raise InputError(f"predict_single needs one posterior, this predictor has {self.p}")
         self._count()
         return self._points[0](x)
-
-    def predict_mean(self, x: np.ndarray) -> np.ndarray:
-        """Means alone, shape (p,), at ``x`` of shape (d,) (unchecked): one kernel column and a
-        dot product per posterior, without the variance's triangular solves. Does not count
-        as a call of :meth:`predict` (never builds the inverses)."""
-        s = self._stack
-        if s is not None:
-            diff = s.Za - x * s.inv_ls
-            e = np.exp(-0.5 * np.einsum("pij,pij->pi", diff, diff))
-            return np.einsum("pi,pi->p", s.P[:, 0, :], e)
-        return np.array([pt.mean(x) for pt in self._points])
 
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Means and latent stds, each of shape (p,), at ``x`` of shape (d,) (unchecked)."""

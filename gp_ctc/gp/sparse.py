@@ -182,6 +182,16 @@ class SparseGP(OnlineUpdates):
             raise RuntimeError("SparseGP is not fitted: call fit(X, y) or update(x, y) first")
         return self._post
 
+    @property
+    def mean_terms_(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+        """``(Xa (m, d), lengthscales (d,), signal_var, alpha (m,))``: the mean is
+        ``k(x, Xa) @ alpha`` (shared arrays, read-only; cheaper than :attr:`posterior_` online)."""
+        st = self._online
+        if st is not None:
+            return st.Xa, st.lengthscales, st.signal_var, st.alpha
+        post = self.posterior_
+        return post.Xa, post.lengthscales, post.signal_var, post.alpha
+
     def predict(self, Xs, return_std: bool = False):
         """Posterior mean (and std of the latent f, noise excluded) at test inputs.
 

@@ -16,7 +16,7 @@ from .background import ReoptimizeJob, ReoptimizeStats
 from .fitting import search_bounds
 from .online import (
     empty_state,
-    online_add,
+    online_add_work,
     online_finish_work,
     refactor,
     refactor_work,
@@ -25,11 +25,13 @@ from .online import (
 
 __all__ = ["REFACTOR_CHUNK", "UPDATE_STAGES", "OnlineUpdates"]
 
-UPDATE_STAGES = 1
-"""Stages of an ordinary :meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>`: the point's entry
-into the window (a rank-two modification of the window factor as the oldest point leaves) with
-the active-set decision, ~50 µs at 50 active points. An insertion, a deletion, a re-optimisation's submission
-and each :data:`REFACTOR_CHUNK` window points of a refactorisation add one each."""
+UPDATE_STAGES = 2
+"""Stages of an ordinary :meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>`: the point's
+prediction error with the small factor of the window's rank-two modification (the new point in,
+the oldest out); the modification's application with the active-set decision (each ~40 µs at 50
+active points alone, 60-100 µs inside the 2R's control loop). An insertion, a deletion, a
+re-optimisation's submission and each :data:`REFACTOR_CHUNK` window points of a
+refactorisation add one or two each."""
 
 REFACTOR_CHUNK = 50
 """Window points per stage of a staged refactorisation (the kernel block and its triangular
@@ -112,10 +114,11 @@ class OnlineUpdates:
                      staged: bool) -> Generator[None, None, bool]:
         """The stages of one update; returns whether the point was inserted."""
         st, opts = self._online, self.online
-        pushed = online_add(st, x, y, idx)
+        pushed = yield from online_add_work(st, x, y, idx)
         budget = opts.window if self.n_active is None else self.n_active
         inserted = yield from online_finish_work(st, pushed, budget, opts.insert_threshold,
-                                                 opts.min_cond_var, opts.novelty_threshold)
+                                                 opts.min_cond_var, opts.novelty_threshold,
+                                                 REFACTOR_CHUNK if staged else None)
         rebuilt = yield from self._reoptimize_work(staged)
         if not rebuilt and self._scheduled(opts.refactor_every):
             yield from self._refactor_work(None, staged)

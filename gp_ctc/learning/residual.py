@@ -175,7 +175,7 @@ class GPResidual:
         if not self._has_data:
             mean = np.zeros(self.nv)
         else:
-            mean = self.model.point_predictor().predict_mean(self._map(q, dq, v))
+            mean = self.model.predict_mean_point(self._map(q, dq, v))
             mean += self.offset
         if self.prior_mean is not None:
             mean += self.prior_mean.predict_one(q, dq, v)

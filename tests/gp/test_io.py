@@ -16,7 +16,7 @@ __all__: list[str] = []
 # The format-1 layout of a fitted-then-updated SparseGP (an old reader reads what we write:
 # settings added later, such as the re-optimisation mode, are extra cfg/ keys it ignores, and a
 # file without them loads with their defaults).
-FORMAT_1_KEYS = {
+FORMAT_2_KEYS = {
     "format_version", "kind",
     *(f"cfg/{k}" for k in ("n_active", "selection", "objective", "optimize", "seed", "window",
                            "reoptimize_every", "insert_threshold", "novelty_threshold",
@@ -29,7 +29,7 @@ FORMAT_1_KEYS = {
     *(f"post/{k}" for k in ("Xa", "lengthscales", "signal_var", "noise_var", "L", "LA", "alpha",
                             "jitter")),
     *(f"online/{k}" for k in ("lengthscales", "signal_var", "noise_var", "jitter", "Xa", "ya",
-                              "ids", "L", "LA", "b", "alpha", "Kbuf", "Xw", "yw", "valid", "head",
+                              "ids", "L", "LM", "b", "alpha", "Kbuf", "Xw", "yw", "valid", "head",
                               "count")),
 }
 
@@ -59,11 +59,36 @@ def test_save_load_round_trip_is_bit_identical(fitted, tmp_path):
     np.testing.assert_array_equal(gp.predict(Xs), back.predict(Xs))
     assert gp.predict_one(Xs[0]) == back.predict_one(Xs[0])
     gp.save(path)
-    assert set(np.load(path).files) == FORMAT_1_KEYS
+    assert set(np.load(path).files) == FORMAT_2_KEYS
     again = SparseGP.load(path)
     np.testing.assert_array_equal(again.predict(Xs), gp.predict(Xs))
     assert again.n_updates_ == 1
     assert [p.name for p in tmp_path.iterdir()] == ["model.npz"]  # no temp files left
+
+
+def test_format_1_online_state_still_loads(fitted, tmp_path):
+    """A version-1 file stores an online state's L_A = L L_M instead of L_M: it loads, predicts
+    what the model did and continues online the same, to rounding."""
+    gp, X, y = fitted
+    gp = SparseGP.from_state(gp.state())
+    gp.update(X[0] + 0.1, 2.0)
+    arrs = dict(np.load(_saved(gp, tmp_path / "v2.npz")))
+    arrs["format_version"] = np.asarray(1)
+    arrs["online/LA"] = arrs.pop("online/L") @ arrs.pop("online/LM")
+    arrs["online/L"] = np.load(tmp_path / "v2.npz")["online/L"]
+    np.savez(tmp_path / "v1.npz", **arrs)
+    old = SparseGP.load(tmp_path / "v1.npz")
+    Xs = smooth_data(50, 3, 1)[0]
+    for a, b in zip(gp.predict(Xs, return_std=True), old.predict(Xs, return_std=True), strict=True):
+        np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12)
+    for model in (gp, old):
+        model.update(X[1] + 0.1, -1.0)
+    np.testing.assert_allclose(old.predict(Xs), gp.predict(Xs), rtol=1e-8, atol=1e-10)
+
+
+def _saved(gp: SparseGP, path):
+    gp.save(path)
+    return path
 
 
 def test_multi_output_round_trip(tmp_path):

@@ -208,16 +208,18 @@ def test_prediction_of_empty_online_model_is_the_prior():
     assert abs(mean) < 1e-6 and abs(std - 1.0) < 1e-6
 
 
-def test_ill_conditioned_insertions_fall_back_to_a_stable_rebuild(monkeypatch):
-    """With huge signal variance / long lengthscales insertions still happen and stay exact."""
+def test_ill_conditioned_insertions_need_no_rebuild_and_stay_exact(monkeypatch):
+    """With a huge signal variance and long lengthscales (A = L M L^T far beyond double
+    precision) insertions still happen, each appends a row to L_M without any refactorisation,
+    and the model stays the batch posterior of its window."""
     calls = []
-    monkeypatch.setattr(online, "refactor", lambda st, p=None: calls.append(1) or
-                        _refactor(st, p))
+    work = online.refactor_work
+    monkeypatch.setattr(online, "refactor_work", lambda *a, **k: calls.append(1) or work(*a, **k))
     X, y = smooth_data(1500, 3, 9)
     p = {"lengthscales": np.array([15.0, 40.0, 900.0]), "signal_var": 1e4, "noise_var": 0.02}
     gp = SparseGP(n_active=20, params=p, online=OnlineOptions(window=400, refactor_every=0))
     inserted = sum(gp.update(X[i], y[i]) for i in range(len(y)))
-    assert inserted >= 10 and calls  # the fallback rebuild was exercised
+    assert inserted >= 10 and not calls
     Xw, yw = gp.window_
     ref = build_posterior(Xw, yw, gp.active_X_, gp.params_)
     Xs = smooth_data(30, 3, 10)[0]
@@ -242,15 +244,15 @@ def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_tr
     stages = 0
     for _ in work:
         stages += 1
-        np.testing.assert_array_equal(st.LA, before.LA)  # not written yet
+        np.testing.assert_array_equal(st.LM, before.LM)  # not written yet
         assert st.signal_var == before.signal_var
     assert stages == 120 // 25 + 1 + 2  # the chunks, then M, then the commit
-    for name in ("L", "LA", "b", "alpha", "Kbuf"):
+    for name in ("L", "LM", "b", "alpha", "Kbuf"):
         np.testing.assert_allclose(getattr(st, name), getattr(whole, name), rtol=1e-10, atol=1e-12)
     assert st.signal_var == 1.3 and st.noise_var == 0.02
     bad = copy.deepcopy(before)
     with pytest.raises(CholeskyError):
         online.drain(online.refactor_work(bad, {**new, "signal_var": float("nan")}, chunk=25))
-    for name in ("L", "LA", "b", "alpha", "Kbuf", "lengthscales"):
+    for name in ("L", "LM", "b", "alpha", "Kbuf", "lengthscales"):
         np.testing.assert_array_equal(getattr(bad, name), getattr(before, name))
     assert bad.signal_var == before.signal_var
