@@ -31,18 +31,26 @@ from gp_ctc.sim.sensors import ENCODER_RESOLUTION, Sensors  # noqa: E402
 LOAD_BEFORE = "n/a"
 SCENARIOS = {"gp-offline-known": 20.0, "gp-offline-unknown": 5.0, "gp-online": 10.0}
 M = 50
+REOPTIMIZING = "encoder, re-optimising"
+"""gp-online with the report's online re-optimisation (every 200 updates, in the background
+worker), beside the default that keeps the physically scaled hyperparameters."""
+VARIANTS = {"encoder": ("encoder", {}), "ideal": ("ideal", {}),
+            REOPTIMIZING: ("encoder", {"online_reoptimize_every": 200})}
 
 
 def learning_runs(seeds: int, tmp: Path) -> dict:
-    """results[(scenario, sensing)] = list of metrics, one per seed."""
+    """results[(scenario, variant)] = list of metrics, one per seed."""
     results: dict = {}
     for seed in range(seeds):
         for name in SCENARIOS:
-            for sensing in ("encoder", "ideal"):
-                out = tmp / f"{name}-{sensing}-{seed}"
-                config = RunConfig(seed=seed, active_points=M, replay=False, sensors=sensing)
-                results.setdefault((name, sensing), []).append(run_scenario(name, config, out))
-                print(f"seed {seed} {name} {sensing} done", file=sys.stderr, flush=True)
+            variants = list(VARIANTS) if name == "gp-online" else ["encoder", "ideal"]
+            for variant in variants:
+                sensing, options = VARIANTS[variant]
+                out = tmp / f"{name}-{len(options)}-{sensing}-{seed}"
+                config = RunConfig(seed=seed, active_points=M, replay=False, sensors=sensing,
+                                   options=options)
+                results.setdefault((name, variant), []).append(run_scenario(name, config, out))
+                print(f"seed {seed} {name} {variant} done", file=sys.stderr, flush=True)
     return results
 
 
@@ -56,36 +64,40 @@ def learning_table(results: dict) -> str:
         target = SCENARIOS[name]
         p99 = np.median([r["timing"]["step_us_p99"] for r in runs])
         top = np.median([r["timing"]["step_us_max"] for r in runs])
-        status = ("met" if worst >= target else "NOT met") if sensing == "encoder" else "(reference)"
+        status = ("met" if worst >= target else "NOT met") if sensing == "encoder" else "(beside)"
         rows.append(f"| {name} | {sensing} | {spread} | {worst:.1f}× | ≥ {target:.0f}× | {status} | "
                     f"{p99:.0f} / {top:.0f} |")
     return "\n".join(rows)
 
 
 def loop_table(results: dict) -> str:
-    """The online loop's step times against the issue's targets, and the re-optimisations."""
-    runs = results[("gp-online", "encoder")]
-    p99 = [r["timing"]["step_us_p99"] for r in runs]
-    top = [r["timing"]["step_us_max"] for r in runs]
-    reopt = [r["gp"]["online"].get("reoptimize", {}) for r in runs]
-    med = [x.get("seconds_median") for x in reopt if x.get("seconds_median") is not None]
-    worst = [x.get("seconds_max") for x in reopt if x.get("seconds_max") is not None]
-    rows = ["| gp-online, m = 50, encoder, seeds 0–4 | measured (worst seed) | target | status |",
-            "|---|---|---|---|",
-            f"| step time p99, learning included | {max(p99):.0f} µs | ≤ 200 µs | "
-            f"{'met' if max(p99) <= 200 else 'NOT met'} |",
-            f"| step time max, learning included | {max(top):.0f} µs | ≤ 1000 µs | "
-            f"{'met' if max(top) <= 1000 else 'NOT met'} |"]
-    split = [r["gp"]["online"].get("step_us_p99_by_learning") for r in runs]
-    if all(split):
+    """The online loop's step times against the issue's targets (the default and the
+    re-optimising variant), and the re-optimisations' times in the worker."""
+    rows = ["| gp-online, m = 50, seeds 0–4 | measured (worst seed) | target | status |",
+            "|---|---|---|---|"]
+    for variant in ("encoder", REOPTIMIZING):
+        runs = results[("gp-online", variant)]
+        p99 = max(r["timing"]["step_us_p99"] for r in runs)
+        top = max(r["timing"]["step_us_max"] for r in runs)
+        rows += [f"| {variant}: step time p99, learning included | {p99:.0f} µs | ≤ 200 µs | "
+                 f"{'met' if p99 <= 200 else 'NOT met'} |",
+                 f"| {variant}: step time max, learning included | {top:.0f} µs | ≤ 1000 µs | "
+                 f"{'met' if top <= 1000 else 'NOT met'} |"]
+        split = [r["gp"]["online"].get("step_us_p99_by_learning") for r in runs]
         for key, label in (("with", "steps that did learning work"), ("without", "steps without")):
-            values = [x[key]["p99"] for x in split if x[key]["p99"] is not None]
-            share = np.mean([x[key]["steps"] / (x["with"]["steps"] + x["without"]["steps"]) for x in split])
-            rows.append(f"| step time p99, {label} ({100 * share:.0f} % of steps) | "
-                        f"{max(values):.0f} µs | – | – |")
-    if med:
-        rows.append(f"| re-optimisation in the worker process (off the loop), median / max | "
-                    f"{1e3 * float(np.median(med)):.1f} / {1e3 * max(worst):.1f} ms | – | – |")
+            values = [x[key]["p99"] for x in split if x and x[key]["p99"] is not None]
+            share = np.mean([x[key]["steps"] / (x["with"]["steps"] + x["without"]["steps"])
+                             for x in split if x])
+            if values:
+                rows.append(f"| {variant}: step time p99, {label} ({100 * share:.0f} % of steps) | "
+                            f"{max(values):.0f} µs | – | – |")
+        reopt = [r["gp"]["online"].get("reoptimize", {}) for r in runs]
+        med = [x["seconds_median"] for x in reopt if x.get("seconds_median") is not None]
+        worst = [x["seconds_max"] for x in reopt if x.get("seconds_max") is not None]
+        if med:
+            rows.append(f"| {variant}: re-optimisation in the worker process (off the loop), "
+                        f"median / max | {1e3 * float(np.median(med)):.1f} / {1e3 * max(worst):.1f} "
+                        "ms | – | – |")
     return "\n".join(rows)
 
 
@@ -160,13 +172,17 @@ def main() -> None:
         f"Seeds 0–{args.seeds - 1}, m = {M}. *encoder*: the controller sees Kalman estimates of "
         "encoder positions (2^20 counts a turn), offline data come from logs of the nominal "
         "controller on the real plant and online targets from a fixed-lag smoother (25 ms); "
-        "*ideal*: the exact state, the report's setting. Step times cover the robot computer's "
+        "*ideal*: the exact state, the report's setting; *re-optimising*: gp-online with the "
+        "report's online re-optimisation of the hyperparameters (every 200 updates, in a "
+        "background worker) instead of the default physically scaled ones. Step times cover the "
+        "robot computer's "
         "work in one control period (estimation, control with the GP mean, online learning); "
         "not the simulated sensors and plant, nor the GP std recorded for the report (the "
         "control law does not use it).\n\n"
         f"{learning_table(results)}\n\n### The online loop's step time\n\n{loop_table(results)}\n\n"
         f"Load average before the timed runs: {LOAD_BEFORE}; docs/gp-notes.md has the step-time "
-        "analysis (an online update costs ~30 NumPy and LAPACK calls, ~0.1 ms in the loop)."
+        "analysis (an online update is two stages of ~15 NumPy and LAPACK calls, 60–100 µs each "
+        "in the loop)."
         f"\n\n### Estimation errors\n\n{estimator_table(results)}\n\n"
         f"### Logs, `gp-ctc fit`, `--residual`\n\n{flow}\n"
     )

@@ -142,7 +142,7 @@ def online_result(
     if spread not in SPREADS:
         raise InputError(f"unknown online_spread '{spread}'; choose from {SPREADS}")
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
-    if opts.online_reoptimize == "background":
+    if opts.online_reoptimize == "background" and opts.online_reoptimize_every:
         start_worker()  # before the loop: starting the worker process takes ~1 s
     passes, seconds, learning = [], 0.0, []
     for p in range(opts.online_passes):

@@ -66,7 +66,14 @@ class LearningOptions:
             10 ms sooner; docs/gp-notes.md).
         online_update_every: Online: learn from one measured sample every this many steps.
         online_window: Online: recent samples kept for the GP statistics.
-        online_reoptimize_every: Online: updates between hyperparameter re-optimisations.
+        online_reoptimize_every: Online: updates between hyperparameter re-optimisations on
+            the window (the report's online setting: 200); 0 (the default) keeps the
+            physically scaled hyperparameters of :func:`residual_prior`. On gp-online (2R,
+            encoder sensing) re-optimising every 200 updates made the worst joint over seeds
+            0-19 7.2× instead of 19.9× (median 22.5× against 20.5×), over seeds 20-39 10.0×
+            instead of 19.2×: a 2 s window of one motion does not pin down ten hyperparameters,
+            and the optimum lands on the bounds' corners that differ from one re-optimisation
+            to the next (docs/gp-notes.md).
         online_reoptimize: Online: where they run (``OnlineOptions.reoptimize``):
             ``background`` (a worker process; the result is swapped in between two control
             steps, at the earliest ``online_reoptimize_delay`` updates later, so the loop's
@@ -107,7 +114,7 @@ class LearningOptions:
     prior_mean: str = "zero"
     online_update_every: int = 5
     online_window: int = 400
-    online_reoptimize_every: int = 200
+    online_reoptimize_every: int = 0
     online_reoptimize: str = "background"
     online_reoptimize_delay: int = 50
     online_spread: str | None = None

@@ -11,7 +11,6 @@ from gp_reference import dense_kernel, smooth_data
 from gp_ctc.gp import OnlineOptions, SparseGP, online
 from gp_ctc.gp.linalg import CholeskyError
 from gp_ctc.gp.online import active_deletion_scores
-from gp_ctc.gp.online import refactor as _refactor
 from gp_ctc.gp.posterior import build_posterior, predict_posterior
 
 __all__: list[str] = []

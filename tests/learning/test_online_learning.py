@@ -108,8 +108,8 @@ class _CountingResidual:
 def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, spread):
     """Spread, each control step does ⌈backlog / every⌉ work items (a joint's update, or one
     stage of it). Here (random targets, a small budget) nearly every sample is inserted and
-    another point deleted, ~5 stages per update: ten items every five steps, done two or three
-    per step, never all in one; the backlog stays within two samples; and the GPs equal, up
+    another point deleted, ~6 stages per update: twelve items every five steps, done two to
+    four per step, never all in one; the backlog stays within two samples; and the GPs equal, up
     to rounding, those of the learner that does everything in the sample's step (the same
     updates in the same order, only later)."""
     opts = LearningOptions()
@@ -128,8 +128,8 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
         plain(k, m)
         spreading(k, m)
         done = len(counting.calls) - before
-        assert done <= (1 if spread == "joints" else 3)
-        busy_steps += done == 3
+        assert done <= (1 if spread == "joints" else 4)
+        busy_steps += done == 4
         longest = max(longest, len(spreading._queue))
     spreading.flush()
     assert longest <= 2 * 2  # the backlog stays within two samples' updates

@@ -285,7 +285,7 @@ def _transposed(a):
     ("fit", "state/d", lambda a: np.array(4), r"field 'params/lengthscales' has shape \(3,\), "
                                             r"expected \(4,\)"),
     ("fit", "state/n_seen", None, "field 'state/n_seen' is missing"),
-    ("online", "online/LA", _transposed, "field 'online/LA' is not lower triangular"),
+    ("online", "online/LM", _transposed, "field 'online/LM' is not lower triangular"),
     ("online", "online/alpha", lambda a: a * np.nan, "field 'online/alpha' holds a non-finite"),
     ("online", "online/signal_var", lambda a: -a, "field 'online/signal_var' must be > 0"),
     ("online", "online/head", lambda a: np.array(10**6), "field 'online/head' is 1000000"),
