@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from ..errors import InputError
 from .sources import ArmSource, example_robot_source
-from .urdf_tools import URDFError, validate_urdf
+from .urdf_tools import URDFError, continuous_as_revolute, validate_urdf
 
 __all__ = ["RobotModel"]
 
@@ -27,22 +27,18 @@ def _as_vector(name: str, value: np.ndarray, n: int) -> np.ndarray:
 
 
 # Pinocchio joint models (shortname prefixes) by the URDF type they come from: floating and
-# planar joints are not joints of a fixed-base arm; continuous ones (nq = 2 cos/sin, nv = 1)
-# are not supported yet.
-_CONTINUOUS = ("continuous joints are not supported yet: give it type 'revolute' with a <limit> "
-               "(e.g. lower=-6.29 upper=6.29), or lock it")
+# planar joints are not joints of a fixed-base arm (continuous ones are loaded as revolute,
+# urdf_tools.continuous_as_revolute).
 _UNSUPPORTED = (
     ("FreeFlyer", "floating", "a fixed-base arm has no floating joint: make it 'fixed'"),
     ("Planar", "planar", "a fixed-base arm has no planar joint: make it 'fixed' or use revolute "
                          "and prismatic joints"),
-    ("RevoluteUnbounded", "continuous", _CONTINUOUS),
-    ("RUB", "continuous", _CONTINUOUS),
 )
 
 
 def _check_joint_types(model: pin.Model, urdf: Path) -> None:
     """Raise URDFError naming the file and the first joint that is not a one-coordinate joint
-    (revolute or prismatic): floating, planar, continuous, spherical, ..."""
+    (revolute or prismatic; continuous ones are loaded as revolute): floating, planar, spherical, ..."""
     for j in range(1, model.njoints):
         joint, name = model.joints[j], model.names[j]
         if joint.nq == joint.nv == 1:
@@ -120,7 +116,9 @@ class RobotModel:
         # dirs only (validate_urdf resolves them against the URDF's folder)
         dirs = [str(p) for p in source.package_dirs] + [str(Path(source.urdf).resolve().parent)]
         try:
-            model = pin.buildModelFromUrdf(str(source.urdf))
+            xml = continuous_as_revolute(source.urdf)
+            model = (pin.buildModelFromUrdf(str(source.urdf)) if xml is None else
+                     pin.buildModelFromXML(xml))
             visual = pin.buildGeomFromUrdf(
                 model, str(source.urdf), pin.GeometryType.VISUAL, package_dirs=dirs
             )

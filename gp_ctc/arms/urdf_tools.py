@@ -75,6 +75,37 @@ def load_urdf(path: str | os.PathLike) -> yourdfpy.URDF:
         raise URDFError(f"{path}: malformed URDF: {exc}") from exc
 
 
+CONTINUOUS_RANGE = 2 * np.pi
+"""Position limits [rad] (±) given to a continuous joint, loaded as a revolute one."""
+
+
+def continuous_as_revolute(path: str | os.PathLike) -> str | None:
+    """The URDF's text with every ``continuous`` joint made ``revolute`` with limits
+    ±:data:`CONTINUOUS_RANGE` (its effort and velocity limits kept; 0, i.e. none, where it has
+    none), or None if it has no continuous joint.
+
+    Pinocchio gives a continuous joint two position coordinates (cos, sin) for one velocity;
+    as a revolute joint its dynamics are the same with one angle, so every joint vector of
+    gp_ctc keeps one entry per joint. The motions here stay within a radian or so of the
+    reference pose, far inside the limits given.
+    """
+    parser = etree.XMLParser(resolve_entities=False, no_network=True)
+    root = etree.parse(str(path), parser).getroot()
+    joints = [j for j in root.iter("joint") if j.get("type") == "continuous"]
+    if not joints:
+        return None
+    for joint in joints:
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = etree.SubElement(joint, "limit")
+        limit.set("lower", repr(-CONTINUOUS_RANGE))
+        limit.set("upper", repr(CONTINUOUS_RANGE))
+        for unknown in ("effort", "velocity"):  # required of a revolute joint; 0: none given
+            limit.set(unknown, limit.get(unknown, "0"))
+    return etree.tostring(root, encoding="unicode")
+
+
 def _resolve_mesh(filename: str, urdf_path: Path, package_dirs: Sequence[Path]) -> Path | None:
     """Find a mesh file on disk, or None."""
     if filename.startswith("package://"):

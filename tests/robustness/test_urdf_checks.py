@@ -2,7 +2,7 @@
 
 Each test is one case that failed on the code before: a NaN in an <inertial><origin> passed
 validation (Pinocchio dropped the inertial: a massless link, exit 0); NaN or inf elsewhere,
-inverted limits, floating / planar / continuous joints gave a bare Pinocchio or numpy message
+inverted limits, floating / planar joints gave a bare Pinocchio or numpy message
 without the joint; a relative mesh path that exists was "not found"; a joint named with `$`
 crashed the tracking figure (matplotlib mathtext). All files are variants of the 2R arm's URDF
 written into tmp_path.
@@ -11,6 +11,7 @@ written into tmp_path.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from gp_ctc.arms.planar_2r import NOMINAL_URDF
@@ -78,8 +79,6 @@ def test_inverted_limits_are_named(tmp_path):
 @pytest.mark.parametrize(("kind", "message"), [
     ("floating", r"joint 'joint1' is a floating joint \(nq=7, nv=6\): a fixed-base arm"),
     ("planar", r"joint 'joint1' is a planar joint \(nq=4, nv=3\): a fixed-base arm"),
-    ("continuous", r"joint 'joint1' is a continuous joint \(nq=2, nv=1\): continuous joints are "
-                   r"not supported yet"),
 ])
 def test_unsupported_joint_types_are_named(tmp_path, kind, message):
     """Before: 'operands could not be broadcast together with shapes (7,) (8,) (8,)', exit 1."""
@@ -88,11 +87,46 @@ def test_unsupported_joint_types_are_named(tmp_path, kind, message):
         RobotModel.from_urdf(path)
 
 
-def test_locking_an_unsupported_joint_makes_the_arm_loadable(tmp_path):
-    """The check is on the arm as modelled: a continuous joint that is locked is fine."""
-    path = _write(tmp_path, 'name="joint2" type="revolute"', 'name="joint2" type="continuous"')
-    arm = RobotModel.from_urdf(path, locked_joints=["joint2"])
-    assert arm.nv == arm.nq == 1
+def test_continuous_joints_load_as_revolute_with_the_same_dynamics(tmp_path):
+    """Before: 'is a continuous joint (nq=2, nv=1): not supported yet' (the Bravo 7 of
+    example-robot-data did not load). Now a continuous joint, with a <limit> or none (no
+    effort or velocity limit then), is a revolute joint with limits of one turn either way: one
+    coordinate per joint, and the mass matrix, gravity and Coriolis terms of the arm with
+    revolute joints at any angle (Pinocchio's own cos/sin model agrees at 1e-12)."""
+    limited = _write(tmp_path, 'name="joint1" type="revolute"', 'name="joint1" type="continuous"',
+                     name="limited.urdf")
+    text = TEXT.replace('type="revolute"', 'type="continuous"')
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(text.replace('<limit lower="-14" upper="14" effort="10000" velocity="100"/>', ""))
+    ref = RobotModel.from_urdf(NOMINAL_URDF)
+    unbounded = pin.buildModelFromUrdf(str(bare))  # Pinocchio's cos/sin joints
+    data = unbounded.createData()
+    rng = np.random.default_rng(0)
+    for path in (limited, bare):
+        arm = RobotModel.from_urdf(path)
+        assert arm.nq == arm.nv == 2 and arm.joint_names == ref.joint_names
+        np.testing.assert_allclose(arm.upper_limits[: 1 if path is limited else 2], 2 * np.pi)
+        if path is bare:
+            assert np.all(np.array(arm.model.effortLimit) == 0)  # none: no saturation
+        for _ in range(5):
+            q, dq = rng.uniform(-9, 9, 2), rng.normal(size=2)
+            np.testing.assert_allclose(arm.mass_matrix(q), ref.mass_matrix(q), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(arm.coriolis(q, dq), ref.coriolis(q, dq), rtol=1e-12, atol=1e-12)
+            q_cs = np.ravel(np.column_stack([np.cos(q), np.sin(q)]))
+            np.testing.assert_allclose(arm.gravity(q), pin.computeGeneralizedGravity(unbounded, data, q_cs),
+                                       rtol=1e-12, atol=1e-12)
+
+
+def test_a_run_on_an_arm_with_continuous_joints(tmp_path):
+    """`gp-ctc run fl-mismatch --urdf` with every joint continuous runs like the revolute arm."""
+    from gp_ctc.cli import main
+
+    path = tmp_path / "continuous.urdf"
+    path.write_text(TEXT.replace('type="revolute"', 'type="continuous"'))
+    out = tmp_path / "out"
+    assert main(["run", "fl-mismatch", "--urdf", str(path), "--duration", "0.5", "--no-replay",
+                 "--out", str(out)]) == 0
+    assert (out / "metrics.json").is_file()
 
 
 def test_relative_mesh_path_is_resolved_against_the_urdf_folder(tmp_path, monkeypatch):
