@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,7 +12,7 @@ import numpy as np
 from ..arms.pairs import ArmPair
 from ..arms.robot import RobotModel
 from ..errors import InputError
-from ..files import replace_folder
+from ..files import run_folder
 from ..progress import QUIET, Progress
 from ..scenarios import RunConfig, Scenario, ScenarioResult, nominal_model_result, timed_simulation
 from ..sim.logs import SensorLog
@@ -46,7 +44,9 @@ def fit_from_logs(
     are estimated from the logged positions (non-causal Savitzky–Golay), the targets formed
     against ``nominal``, a random ``HELD_OUT_FRACTION`` of the samples held out, and one GP
     per joint fitted with the arm's learning defaults. The folder is written whole or not at
-    all (a temporary folder, then a rename).
+    all (:func:`gp_ctc.files.run_folder`: a temporary sibling renamed into place, under the
+    folder's lock, taken before the fit; a folder that holds something other than a saved
+    model is refused, the leftovers of a killed fit are removed).
 
     Returns:
         The contents of fit.json: samples used, torque noise estimate, held-out nMSE per joint.
@@ -66,26 +66,28 @@ def fit_from_logs(
     if len(data) < needed:
         raise InputError(f"the logs give {len(data)} samples; fitting m = {active_points} active "
                          f"points needs at least {needed} (log more, or lower --active-points)")
-    train, held_out = _split(data, np.random.default_rng(seed))
-    progress("fit", f"fitting {nominal.nv} GPs on {len(train)} samples, m = {active_points}")
-    residual = GPResidual(nominal.nv, opts.feature, active_points, objective=opts.objective,
-                          em_starts=opts.em_starts, seed=seed).fit(train)
-    report = {
-        "arm": nominal.name,
-        "joint_names": nominal.joint_names,
-        "logs": [str(p.resolve()) for p in paths],
-        "sample_period": dt * every,
-        "samples_used": len(data),
-        "n_train": len(train),
-        "n_held_out": len(held_out),
-        "noise_std": np.asarray(data.noise_std).tolist(),
-        "held_out_nmse": residual.test_nmse(held_out),
-        "active_points": active_points,
-        "seed": seed,
-        "feature": opts.feature,
-        "fit_seconds": residual.fit_seconds,
-    }
-    _save_whole(residual, report, Path(out_dir))
+    with run_folder(Path(out_dir), _is_model_folder) as (tmp, _):  # refused before the fit
+        train, held_out = _split(data, np.random.default_rng(seed))
+        progress("fit", f"fitting {nominal.nv} GPs on {len(train)} samples, m = {active_points}")
+        residual = GPResidual(nominal.nv, opts.feature, active_points, objective=opts.objective,
+                              em_starts=opts.em_starts, seed=seed).fit(train)
+        report = {
+            "arm": nominal.name,
+            "joint_names": nominal.joint_names,
+            "logs": [str(p.resolve()) for p in paths],
+            "sample_period": dt * every,
+            "samples_used": len(data),
+            "n_train": len(train),
+            "n_held_out": len(held_out),
+            "noise_std": np.asarray(data.noise_std).tolist(),
+            "held_out_nmse": residual.test_nmse(held_out),
+            "active_points": active_points,
+            "seed": seed,
+            "feature": opts.feature,
+            "fit_seconds": residual.fit_seconds,
+        }
+        residual.save(tmp)
+        (tmp / "fit.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     return report
 
 
@@ -101,25 +103,9 @@ def _split(data: ResidualData, rng: np.random.Generator) -> tuple[ResidualData, 
     return take(~held), take(held)
 
 
-def _save_whole(residual: GPResidual, report: dict, out: Path) -> None:
-    """Write the model and fit.json into a temporary sibling folder, then move it into place."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
-    try:
-        os.chmod(tmp, 0o777 & ~_umask())  # the usual folder permissions, not mkdtemp's private 0700
-        residual.save(tmp)
-        (tmp / "fit.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-        if out.exists() and not out.is_dir():
-            raise InputError(f"{out}: exists and is not a folder")
-        replace_folder(tmp, out, out.with_name(f".{out.name}.old"))
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _is_model_folder(folder: Path) -> bool:
+    """Whether ``folder`` holds a model written by :func:`fit_from_logs`."""
+    return (folder / "fit.json").is_file()
 
 
 def nominal_or_saved_result(

@@ -136,9 +136,30 @@ def test_a_model_dir_that_is_a_file_is_refused(logs, nominal_2r, tmp_path):
     """MODEL_DIR naming an existing file: InputError, the file untouched, nothing left behind."""
     out = tmp_path / "model"
     out.write_text("precious")
-    with pytest.raises(InputError, match="exists and is not a folder"):
+    with pytest.raises(InputError, match=r"--out .*model: is a file, not a folder"):
         fit_from_logs(nominal_2r, logs[:1], out, active_points=5)
     assert out.read_text() == "precious" and sorted(p.name for p in tmp_path.iterdir()) == ["model"]
+
+
+def test_a_model_dir_in_use_or_not_a_model_is_refused_before_the_fit(logs, nominal_2r, tmp_path,
+                                                                     monkeypatch):
+    """A second fit into a MODEL_DIR whose lock is held (another fit writing it), or a folder
+    holding files that are not a saved model: InputError naming --out, before any GP is
+    fitted, the folder untouched."""
+    import gp_ctc.learning.saved as saved
+    from gp_ctc.files import folder_lock
+
+    fits = []
+    monkeypatch.setattr(saved.GPResidual, "fit", lambda self, data: fits.append(1) or self)
+    out = tmp_path / "model"
+    with folder_lock(out), pytest.raises(InputError, match=r"--out .*another gp_ctc run"):
+        fit_from_logs(nominal_2r, logs[:1], out, active_points=5)
+    foreign = tmp_path / "photos"
+    foreign.mkdir()
+    (foreign / "cat.jpg").write_text("meow")
+    with pytest.raises(InputError, match=r"--out .*photos: the folder holds files that are not"):
+        fit_from_logs(nominal_2r, logs[:1], foreign, active_points=5)
+    assert not fits and [p.name for p in foreign.iterdir()] == ["cat.jpg"]
 
 
 def test_too_few_samples_is_an_input_error(logs, nominal_2r, real_2r, tmp_path):
