@@ -195,12 +195,13 @@ class RunConfig:
         return Sensors("encoder", torque_noise=tuple(default_torque_noise(arms.nominal, lo, hi)),
                        seed=seed)
 
-    def controller(self, model, residual=None) -> ComputedTorque:
-        """The computed-torque controller on ``model`` with this run's gains."""
+    def controller(self, model, residual=None, residual_velocity: str = "measured") -> ComputedTorque:
+        """The computed-torque controller on ``model`` with this run's gains (a residual, if
+        given, evaluated at the ``residual_velocity``: ``measured`` or ``desired``)."""
         kp_default, kd_default = default_gains(model.nv)
         kp = kp_default if self.kp is None else self.kp
         kd = kd_default if self.kd is None else self.kd
-        return ComputedTorque(model, kp, kd, residual=residual)
+        return ComputedTorque(model, kp, kd, residual=residual, residual_velocity=residual_velocity)
 
 
 @dataclass

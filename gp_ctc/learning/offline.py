@@ -132,7 +132,7 @@ def offline_result(
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)
-    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual),
+    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual, opts.gp_velocity),
                                         trajectory, config, sensors=sensors)
     gp = gp_block(residual, rollout, len(data), selection, test, opts)
     gp["noise_std"] = np.asarray(data.noise_std).tolist()

@@ -150,7 +150,8 @@ def online_result(
         learner.smoother = FixedLagSmoother(arms.nominal.nv, config.dt, opts.online_half_window)
         plant = config.plant_for(arms)
         with _bounded_steps():
-            rollout, dt = timed_simulation(plant, config.controller(arms.nominal, residual),
+            rollout, dt = timed_simulation(plant, config.controller(arms.nominal, residual,
+                                                                    opts.gp_velocity),
                                            traj, config, on_step=learner,
                                            sensors=config.sensors_for(scenario, arms, p))
         learner.flush()

@@ -12,6 +12,7 @@ from ..arms.robot import RobotModel
 from ..arms.sources import LearningDefaults
 from ..errors import InputError
 from ..scenarios import RunConfig
+from ..sim.control import RESIDUAL_VELOCITIES
 from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .dataset import DEFAULT_RELATIVE_NOISE
 
@@ -59,6 +60,11 @@ class LearningOptions:
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
             span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
             2R, the changed link lengths; docs/any-arm.md.
+        gp_velocity: The velocity at which the controller evaluates the GPs: ``measured`` (the
+            controller's q̇, a Kalman estimate with encoder sensing; the report's setting) or
+            ``desired`` (q̇_d; q and the commanded acceleration stay the measured position and
+            v). GPs with a short lengthscale on their joint's velocity (friction near q̇ = 0)
+            turn the estimate's noise into torque jitter; docs/plant.md.
         online_half_window: Online: the fixed-lag smoother's half window L [samples]: a target
             for step k − L is formed at step k (encoder sensing). 15 (15 ms), shorter than the
             offline 25: over seeds 0–19 of gp-online the worst joint went from 8.9× to 13.2× and
@@ -112,6 +118,7 @@ class LearningOptions:
     n_test_trajectories: int = 3
     objective: str = "dtc"
     prior_mean: str = "zero"
+    gp_velocity: str = "measured"
     online_update_every: int = 5
     online_window: int = 400
     online_reoptimize_every: int = 0
@@ -144,6 +151,9 @@ class LearningOptions:
         starts = arm.em_starts if self.em_starts is None else self.em_starts
         if starts < 1:
             raise InputError(f"em_starts must be >= 1, got {starts}")
+        if self.gp_velocity not in RESIDUAL_VELOCITIES:
+            raise InputError(f"unknown gp_velocity '{self.gp_velocity}'; choose from "
+                             f"{RESIDUAL_VELOCITIES}")
         data = self.training_data or ("model" if sensing == "ideal" else "logs")
         if data not in TRAINING_DATA:
             raise InputError(f"unknown training_data '{data}'; choose from {TRAINING_DATA}")

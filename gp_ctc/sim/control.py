@@ -10,7 +10,10 @@ import pinocchio as pin
 from ..arms.robot import RobotModel
 from ..errors import InputError
 
-__all__ = ["ComputedTorque", "ResidualModel", "default_gains"]
+__all__ = ["RESIDUAL_VELOCITIES", "ComputedTorque", "ResidualModel", "default_gains"]
+
+RESIDUAL_VELOCITIES = ("measured", "desired")
+"""Values of ``ComputedTorque(residual_velocity=...)``."""
 
 
 class ResidualModel(Protocol):
@@ -47,7 +50,8 @@ class ComputedTorque:
     """u = M(q) (q̈_d + Kp e + Kd ė) + c(q, q̇) + g(q) [+ residual mean], e = q_d − q.
 
     The model terms come from ``model`` (the nominal arm); M v + c + g is one RNEA call at
-    (q, q̇, v). With a residual model its mean at (q, q̇, v) is added (kept in ``last_mean``);
+    (q, q̇, v). With a residual model its mean at (q, q̇, v) (or (q, q̇_d, v), see
+    ``residual_velocity``) is added (kept in ``last_mean``);
     ``last_std`` gives its std there (computed when read, if the model has a mean-only
     ``predict_mean_step``).
 
@@ -56,11 +60,19 @@ class ComputedTorque:
         kp: Proportional gains [1/s^2], scalar or shape (nv,).
         kd: Derivative gains [1/s], scalar or shape (nv,).
         residual: Learned torque residual, or None.
+        residual_velocity: The velocity the residual is evaluated at: ``measured`` (the
+            controller's q̇, an estimate with encoder sensing) or ``desired`` (q̇_d, free of
+            estimation noise; q and v stay the measured position and the commanded
+            acceleration).
     """
 
     def __init__(
-        self, model: RobotModel, kp=1000.0, kd=100.0, residual: ResidualModel | None = None
+        self, model: RobotModel, kp=1000.0, kd=100.0, residual: ResidualModel | None = None,
+        residual_velocity: str = "measured",
     ) -> None:
+        if residual_velocity not in RESIDUAL_VELOCITIES:
+            raise InputError(f"residual_velocity must be one of {RESIDUAL_VELOCITIES}, "
+                             f"got {residual_velocity!r}")
         self.model = model
         self.kp = _gain("kp", kp, model.nv)
         self.kd = _gain("kd", kd, model.nv)
@@ -69,6 +81,7 @@ class ComputedTorque:
         self._query: tuple | None = None  # (q, q̇, v) of the last correction, for last_std
         self._std: np.ndarray | None = np.zeros(model.nv)
         self._mean_only = hasattr(residual, "predict_mean_step")
+        self._desired_velocity = residual_velocity == "desired"
         self._pin_model, self._pin_data = model.model, model.data
 
     @property
@@ -101,6 +114,8 @@ class ComputedTorque:
         v = ddq_des + self.kp * (q_des - q) + self.kd * (dq_des - dq)
         u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
         if self.residual is not None:
+            if self._desired_velocity:
+                dq = dq_des
             if self._mean_only:
                 self.last_mean = self.residual.predict_mean_step(q, dq, v)
                 self._query, self._std = (q, dq, v), None

@@ -177,3 +177,10 @@ def test_friction_columns_recover_viscous_and_coulomb_friction(ur5_pair):
     assert np.sqrt(np.mean(err_rigid**2)) > 30 * np.sqrt(np.mean(err**2))
     back = RigidBodyMean.from_dict(json.loads(json.dumps(with_friction.to_dict())), nominal)
     assert back.friction and np.array_equal(back.delta, with_friction.delta)
+
+
+def test_gp_velocity_option_is_checked():
+    """gp_velocity is ``measured`` or ``desired``; anything else is named."""
+    with pytest.raises(ValueError, match="unknown gp_velocity 'estimated'"):
+        LearningOptions(gp_velocity="estimated").resolved(load_arm_pair())
+    assert LearningOptions(gp_velocity="desired").resolved(load_arm_pair()).gp_velocity == "desired"

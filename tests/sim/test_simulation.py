@@ -55,6 +55,37 @@ def test_controller_is_the_computed_torque_law(nominal_2r, rng):
         ComputedTorque(nominal_2r, kp=-1.0)
 
 
+class _Recording:
+    """A residual that returns a fixed torque and records where it was asked."""
+
+    def __init__(self) -> None:
+        self.asked: list[tuple] = []
+
+    def predict_mean_step(self, q, dq, v):
+        self.asked.append((q.copy(), dq.copy(), v.copy()))
+        return np.array([0.5, -0.25])
+
+
+@pytest.mark.parametrize("velocity", ["measured", "desired"])
+def test_residual_is_added_at_the_measured_or_the_desired_velocity(nominal_2r, rng, velocity):
+    """The residual's mean is added to the law; it is evaluated at (q, q̇, v), or at
+    (q, q̇_d, v) with residual_velocity='desired' (q and v unchanged); an unknown value is an
+    InputError naming the setting."""
+    res = _Recording()
+    ctl = ComputedTorque(nominal_2r, residual=res, residual_velocity=velocity)
+    plain = ComputedTorque(nominal_2r)
+    q, dq, qd, dqd, ddqd = rng.normal(size=(5, 2))
+    u = ctl.command(q, dq, qd, dqd, ddqd)
+    np.testing.assert_allclose(u - plain.command(q, dq, qd, dqd, ddqd), [0.5, -0.25], atol=1e-12)
+    (q_in, dq_in, v_in), = res.asked
+    v = ddqd + 1000.0 * (qd - q) + 100.0 * (dqd - dq)
+    np.testing.assert_array_equal(q_in, q)
+    np.testing.assert_allclose(v_in, v, rtol=1e-14)
+    np.testing.assert_array_equal(dq_in, dq if velocity == "measured" else dqd)
+    with pytest.raises(ValueError, match="residual_velocity must be one of"):
+        ComputedTorque(nominal_2r, residual=res, residual_velocity="estimated")
+
+
 def test_substeps_converge(real_2r, nominal_2r):
     """Halving the RK4 step changes the closed-loop result by far less than the error."""
     short = Trajectory([QuinticSegment([0, -np.pi / 2], [np.pi, 0.5], 1.0)])
