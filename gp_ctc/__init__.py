@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from .arms.pairs import ArmPair, load_arm_pair, reference_trajectory, training_box, unseen_trajectory
+from .arms.perturbation import LinkPerturbation, perturb_urdf
 from .arms.robot import RobotModel
 from .arms.sources import ArmSource, LearningDefaults
-from .arms.urdf_tools import LinkPerturbation, URDFError, perturb_urdf, validate_urdf
+from .arms.urdf_tools import URDFError, validate_urdf
 from .errors import GPCTCError, InputError, NumericalError
 from .learning.residual import GPResidual
 from .scenarios import SCENARIOS, RunConfig, Scenario, get_scenario, run_scenario

@@ -31,8 +31,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = [
-    "replace_folder","atomic_output", "check_output_folder", "folder_lock", "remove_leftovers", "run_folder",
+__all__ = ["atomic_output", "check_output_folder", "folder_lock", "remove_leftovers", "run_folder",
            "write_text_atomic"]
 
 
@@ -179,7 +178,7 @@ def _sibling(out: Path, kind: str) -> Path:
     return out.parent / f".{out.name}.{kind}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
-def replace_folder(new: Path, out: Path, old: Path) -> None:
+def _replace_folder(new: Path, out: Path, old: Path) -> None:
     """Put the finished folder ``new`` at ``out``: a previous ``out`` is renamed to ``old``
     (a sibling), then removed, so ``out`` holds one whole version at every instant but the one
     between the two renames."""
@@ -220,7 +219,7 @@ def run_folder(
             raise InputError(f"{flag} {out}: cannot create {tmp}: {exc.strerror or exc}") from exc
         try:
             yield tmp, out
-            replace_folder(tmp, out, _sibling(out, "old"))
+            _replace_folder(tmp, out, _sibling(out, "old"))
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gp_ctc.arms.perturbation import LinkPerturbation, perturb_urdf
 from gp_ctc.arms.planar_2r import NOMINAL_URDF
-from gp_ctc.arms.urdf_tools import LinkPerturbation, perturb_urdf
 from gp_ctc.cli import main
 from gp_ctc.learning.residual import GPResidual
 from gp_ctc.scenarios import SCENARIOS

@@ -13,9 +13,10 @@ import numpy as np
 from ..errors import InputError
 from ..trajectory import QuinticSegment, Trajectory
 from . import planar_2r
+from .perturbation import perturb_urdf, random_perturbation
 from .robot import RobotModel
 from .sources import ArmSource, example_robot_source
-from .urdf_tools import check_same_structure, perturb_urdf, random_perturbation
+from .urdf_tools import check_same_structure
 
 __all__ = [
     "ArmPair",
@@ -80,7 +81,7 @@ def load_arm_pair(
 
     ``planar-2r`` uses the report's two URDFs. Any other arm (an example-robot-data name, or
     ``urdf``) is perturbed unless ``real_urdf`` is given: masses, COMs and inertias of every
-    moving link change by a seeded random 10–20 % (``urdf_tools.random_perturbation``), and
+    moving link change by a seeded random 10–20 % (``perturbation.random_perturbation``), and
     the perturbed URDF is written to ``work_dir/real.urdf`` so it can be inspected.
 
     ``urdf`` may also be an :class:`ArmSource`, to give a user's arm its own training box,

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .perturbation import LinkPerturbation, perturb_urdf
 from .sources import ArmSource, LearningDefaults
-from .urdf_tools import LinkPerturbation, perturb_urdf
 
 __all__ = [
     "NOMINAL",

@@ -5,17 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gp_ctc.arms.perturbation import LinkPerturbation, perturb_urdf, random_perturbation
 from gp_ctc.arms.planar_2r import NOMINAL_URDF, REAL, REAL_URDF, write_real_urdf
 from gp_ctc.arms.robot import RobotModel
-from gp_ctc.arms.urdf_tools import (
-    LinkPerturbation,
-    URDFError,
-    check_same_structure,
-    load_urdf,
-    perturb_urdf,
-    random_perturbation,
-    validate_urdf,
-)
+from gp_ctc.arms.urdf_tools import URDFError, check_same_structure, load_urdf, validate_urdf
 
 
 def _params(path):
