@@ -12,7 +12,7 @@ from ..errors import InputError
 from ..files import atomic_output
 from .linalg import solve_lower
 from .multi import MultiOutputSparseGP
-from .online import OnlineState
+from .online_state import OnlineState
 from .options import FitOptions, OnlineOptions
 from .posterior import Posterior
 from .sparse import SparseGP

@@ -14,7 +14,7 @@ from ._threads import blas_limit
 from .background import Reoptimizer
 from .fitting import fit_active_set
 from .objective import OBJECTIVES, objective_value
-from .online import OnlineState, state_posterior
+from .online_state import OnlineState, state_posterior
 from .options import FitOptions, OnlineOptions
 from .posterior import Posterior, posterior_from_factors, predict_posterior
 from .predictor import PointPredictor

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .online import OnlineState
+from .online_state import OnlineState
 from .posterior import Posterior
 
 __all__ = ["SparseGPState"]

@@ -14,14 +14,8 @@ from . import hyper
 from ._checks import check_point
 from .background import ReoptimizeJob, ReoptimizeStats
 from .fitting import search_bounds
-from .online import (
-    empty_state,
-    online_add_work,
-    online_finish_work,
-    refactor,
-    refactor_work,
-    state_from_data,
-)
+from .online import online_add_work, online_finish_work
+from .online_state import empty_state, refactor, refactor_work, state_from_data
 
 __all__ = ["REFACTOR_CHUNK", "UPDATE_STAGES", "OnlineUpdates"]
 
