@@ -11,6 +11,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .progress import Progress
+from .sim.control import RESIDUAL_VELOCITIES
 from .sim.sensors import SENSING
 
 __all__ = ["build_parser", "main", "run_from_script"]
@@ -72,6 +73,10 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
                    help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
                         "least-squares rigid-body regressor (rigid-body), with per-joint viscous and "
                         "Coulomb friction (rigid-body+friction)")
+    p.add_argument("--gp-velocity", choices=list(RESIDUAL_VELOCITIES),
+                   help="the velocity the controller evaluates the GPs at: the desired one "
+                        "(default; free of estimation noise) or the measured one (an estimate "
+                        "with encoder sensing; the report's setting)")
     p.add_argument("--sensors", choices=list(SENSING),
                    help="what the robot measures: encoder positions and torques (the learning "
                         "scenarios' default) or the exact state (ideal; the fl-* default)")
@@ -133,8 +138,13 @@ def _config(args: argparse.Namespace, **overrides):
                       plant=args.plant, effects=args.effects,
                       log=None if args.log is None else str(args.log),
                       residual=None if args.residual is None else str(args.residual))
+        options = {}
         if args.prior_mean != "zero":
-            fields.update(options={"prior_mean": args.prior_mean.replace("-", "_")})
+            options["prior_mean"] = args.prior_mean.replace("-", "_")
+        if args.gp_velocity is not None:
+            options["gp_velocity"] = args.gp_velocity
+        if options:
+            fields.update(options=options)
     fields.update(overrides)
     return RunConfig(**fields)
 
@@ -159,6 +169,10 @@ def _cmd_run(args) -> int:
         takers = [name for name, s in SCENARIOS.items() if "residual" in s.options]
         raise InputError(f"--residual applies to {', '.join(takers)}, not '{args.scenario}' "
                          "(it learns its own residual)")
+    if (args.gp_velocity is not None and args.residual is None
+            and "residual" in scenario.options):
+        raise InputError(f"--gp-velocity applies to the GP scenarios and to runs with --residual, "
+                         f"not to '{args.scenario}' alone")
     out = args.out or Path("results") / args.scenario
     metrics = run_scenario(args.scenario, _config(args), out, Progress())
     rms = ", ".join(f"{e:.3g}" for e in metrics["tracking"]["rms_error"])

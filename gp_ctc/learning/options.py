@@ -12,7 +12,7 @@ from ..arms.robot import RobotModel
 from ..arms.sources import LearningDefaults
 from ..errors import InputError
 from ..scenarios import RunConfig
-from ..sim.control import RESIDUAL_VELOCITIES
+from ..sim.control import DEFAULT_RESIDUAL_VELOCITY, RESIDUAL_VELOCITIES
 from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .dataset import DEFAULT_RELATIVE_NOISE
 
@@ -60,11 +60,11 @@ class LearningOptions:
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
             span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
             2R, the changed link lengths; docs/any-arm.md.
-        gp_velocity: The velocity at which the controller evaluates the GPs: ``measured`` (the
-            controller's q̇, a Kalman estimate with encoder sensing; the report's setting) or
-            ``desired`` (q̇_d; q and the commanded acceleration stay the measured position and
-            v). GPs with a short lengthscale on their joint's velocity (friction near q̇ = 0)
-            turn the estimate's noise into torque jitter; docs/plant.md.
+        gp_velocity: The velocity at which the controller evaluates the GPs: ``desired`` (q̇_d;
+            q and the commanded acceleration stay the measured position and v; the default) or
+            ``measured`` (the controller's q̇, a Kalman estimate with encoder sensing; the
+            report's setting). GPs with a short lengthscale on their joint's velocity (friction
+            near q̇ = 0) turn the estimate's noise into torque jitter; docs/plant.md.
         online_half_window: Online: the fixed-lag smoother's half window L [samples]: a target
             for step k − L is formed at step k (encoder sensing). 15 (15 ms), shorter than the
             offline 25: over seeds 0–19 of gp-online the worst joint went from 8.9× to 13.2× and
@@ -118,7 +118,7 @@ class LearningOptions:
     n_test_trajectories: int = 3
     objective: str = "dtc"
     prior_mean: str = "zero"
-    gp_velocity: str = "measured"
+    gp_velocity: str = DEFAULT_RESIDUAL_VELOCITY
     online_update_every: int = 5
     online_window: int = 400
     online_reoptimize_every: int = 0

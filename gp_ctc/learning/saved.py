@@ -123,7 +123,9 @@ def nominal_or_saved_result(
     traj = scenario.trajectory_for(arms.nominal, config.seed)
     plant = config.plant_for(arms, real=scenario.plant == "real")
     progress(scenario.name, f"simulating with the saved residual model {folder}")
-    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual), traj, config,
+    velocity = LearningOptions.from_config(config).gp_velocity
+    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual, velocity),
+                                        traj, config,
                                         sensors=config.sensors_for(scenario, arms))
     gp = {"n_train": None, "n_active": residual.n_active_per_joint, "selection": "saved",
           "fit_seconds": 0.0, "test_nmse": None, "mean_std": rollout.gp_std.mean(axis=0).tolist(),

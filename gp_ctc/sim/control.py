@@ -10,10 +10,16 @@ import pinocchio as pin
 from ..arms.robot import RobotModel
 from ..errors import InputError
 
-__all__ = ["RESIDUAL_VELOCITIES", "ComputedTorque", "ResidualModel", "default_gains"]
+__all__ = ["DEFAULT_RESIDUAL_VELOCITY", "RESIDUAL_VELOCITIES", "ComputedTorque", "ResidualModel",
+           "default_gains"]
 
 RESIDUAL_VELOCITIES = ("measured", "desired")
 """Values of ``ComputedTorque(residual_velocity=...)``."""
+DEFAULT_RESIDUAL_VELOCITY = "desired"
+"""The residual's velocity input by default: q̇_d. Measured on the full-effects UR5 and Panda, the
+GPs at the estimated velocity turn its noise into torque jitter wherever they have a short
+velocity lengthscale (friction near q̇ = 0); at q̇_d every joint tracked better and the 2R did not
+change (docs/plant.md)."""
 
 
 class ResidualModel(Protocol):
@@ -60,15 +66,15 @@ class ComputedTorque:
         kp: Proportional gains [1/s^2], scalar or shape (nv,).
         kd: Derivative gains [1/s], scalar or shape (nv,).
         residual: Learned torque residual, or None.
-        residual_velocity: The velocity the residual is evaluated at: ``measured`` (the
-            controller's q̇, an estimate with encoder sensing) or ``desired`` (q̇_d, free of
+        residual_velocity: The velocity the residual is evaluated at: ``desired`` (q̇_d, free of
             estimation noise; q and v stay the measured position and the commanded
-            acceleration).
+            acceleration; the default) or ``measured`` (the controller's q̇, an estimate with
+            encoder sensing; the report's setting).
     """
 
     def __init__(
         self, model: RobotModel, kp=1000.0, kd=100.0, residual: ResidualModel | None = None,
-        residual_velocity: str = "measured",
+        residual_velocity: str = DEFAULT_RESIDUAL_VELOCITY,
     ) -> None:
         if residual_velocity not in RESIDUAL_VELOCITIES:
             raise InputError(f"residual_velocity must be one of {RESIDUAL_VELOCITIES}, "
