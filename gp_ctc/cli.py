@@ -9,6 +9,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
+from .arms.sources import EXAMPLE_ARMS
 from .errors import InputError
 from .progress import Progress
 from .sim.control import RESIDUAL_VELOCITIES
@@ -50,7 +51,8 @@ _positive_int, _seed = _int_at_least(1), _int_at_least(0)
 
 def _add_arm_flags(p: argparse.ArgumentParser, real: bool = True) -> None:
     p.add_argument("--robot", default="planar-2r",
-                   help="planar-2r (default), or an example-robot-data arm: ur5, panda, ...")
+                   help="planar-2r (default), or an example-robot-data arm: "
+                        + ", ".join(EXAMPLE_ARMS))
     p.add_argument("--urdf", help="your own nominal URDF (instead of --robot)")
     if real:
         p.add_argument("--real-urdf", help="the real arm's URDF (default: a seeded perturbation)")

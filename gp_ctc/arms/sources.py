@@ -12,16 +12,25 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["ArmSource", "LearningDefaults", "example_robot_source"]
+__all__ = ["EXAMPLE_ARMS", "ArmSource", "LearningDefaults", "example_robot_source"]
 
-# example-robot-data arms and the joints locked to make them fixed-base arms.
+# example-robot-data arms: the loader class (by class name: example-robot-data 5.0's ``ROBOTS``
+# table maps "ur3" to the UR5's loader) and the joints locked to make them fixed-base arms
+# (grippers and fingers).
 _EXAMPLE_ARMS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "ur5": ("ur5", ()),
-    "ur10": ("ur10", ()),
-    "ur3": ("ur3", ()),
-    "panda": ("panda", ("panda_finger_joint1", "panda_finger_joint2")),
-    "iiwa": ("iiwa", ()),
+    "ur3": ("UR3Loader", ()),
+    "ur5": ("UR5Loader", ()),
+    "ur10": ("UR10Loader", ()),
+    "panda": ("PandaLoader", ("panda_finger_joint1", "panda_finger_joint2")),
+    "xarm7": ("xArm7Loader", ()),
+    "z1": ("Z1Loader", ("jointGripper",)),
+    "so101": ("SO101Loader", ("gripper",)),
+    "kinova": ("KinovaLoader", ()),
+    "bravo7": ("Bravo7NoEndEffectorLoader", ()),
+    "talos-arm": ("TalosArmLoader", ("gripper_left_joint",)),
 }
+EXAMPLE_ARMS: tuple[str, ...] = tuple(_EXAMPLE_ARMS)
+"""Names of the example-robot-data arms ``--robot`` takes."""
 
 
 @dataclass(frozen=True)
@@ -155,20 +164,39 @@ class ArmSource:
                              f"{self.training_box}")
 
 
+def _wrapped_into(angle: float, lower: float, upper: float) -> float:
+    """``angle`` [rad] shifted by whole turns into [lower, upper] when it lies outside and a
+    shift lands inside (the Kinova's SRDF puts joint 3 at −π/2, its URDF limits are
+    [0.33, 5.95]: the same physical angle as 3π/2); otherwise ``angle`` unchanged."""
+    if lower <= angle <= upper:
+        return angle
+    shifted = angle + 2 * np.pi * np.ceil((lower - angle) / (2 * np.pi))
+    return float(shifted) if shifted <= upper else angle
+
+
 def example_robot_source(name: str) -> ArmSource:
-    """ArmSource of an example-robot-data arm (``ur5``, ``panda`` with its fingers locked, ...)."""
+    """ArmSource of an example-robot-data arm (``ur5``, ``panda`` with its fingers locked, ...;
+    ``EXAMPLE_ARMS`` lists them). The reference posture is the loader's (its SRDF pose, or
+    zero), a continuous joint's angle read from its (cos, sin) pair."""
     key = name.lower()
     if key not in _EXAMPLE_ARMS:
         raise InputError(f"unknown example-robot-data arm '{name}'; known: {sorted(_EXAMPLE_ARMS)}")
-    from example_robot_data.robots_loader import ROBOTS
+    from example_robot_data import robots_loader
 
-    loader = ROBOTS[_EXAMPLE_ARMS[key][0]]()
-    locked = _EXAMPLE_ARMS[key][1]
-    full = loader.robot.model
-    reference = [
-        float(loader.robot.q0[full.joints[j].idx_q])
-        for j in range(1, full.njoints) if full.names[j] not in locked
-    ]
+    class_name, locked = _EXAMPLE_ARMS[key]
+    loader = getattr(robots_loader, class_name)()
+    full, q0 = loader.robot.model, np.asarray(loader.robot.q0, dtype=np.float64)
+    reference = []
+    for j in range(1, full.njoints):
+        joint = full.joints[j]
+        if full.names[j] in locked or full.names[j] == "root_joint":  # a loader's free flyer
+            continue
+        q = q0[joint.idx_q:joint.idx_q + joint.nq]
+        if joint.nq == 2:
+            reference.append(float(np.arctan2(q[1], q[0])))
+        else:
+            lo, hi = full.lowerPositionLimit[joint.idx_q], full.upperPositionLimit[joint.idx_q]
+            reference.append(_wrapped_into(float(q[0]), lo, hi))
     return ArmSource(
         urdf=Path(loader.df_path).resolve(),
         # URDFs name meshes as package://example-robot-data/robots/...: the parent of the
