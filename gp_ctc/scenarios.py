@@ -214,12 +214,15 @@ class ScenarioResult:
         sim_seconds: Wall time of the closed-loop simulation alone [s].
         baseline: The same trajectory under the nominal model alone (GP scenarios).
         gp: The ``gp`` block of metrics.json, or None.
+        error_bound: The posterior's bound on |q_d − q| along the run [rad], (N+1, nv), or None
+            (drawn in tracking.png; its summary is in ``gp``).
     """
 
     rollout: Rollout
     sim_seconds: float
     baseline: Rollout | None = None
     gp: dict | None = None
+    error_bound: np.ndarray | None = None
 
 
 KINDS = ("nominal", "offline", "online")
@@ -483,7 +486,7 @@ def run_scenario(
         })
         rollout.save(tmp / "rollout.npz")
         plot_tracking(rollout, tmp / "tracking.png", f"{name} · {arms.name}", result.baseline,
-                      arms.nominal.joint_names)
+                      arms.nominal.joint_names, result.error_bound)
         if config.replay:
             from .report.replay import export_rollout_replay
 

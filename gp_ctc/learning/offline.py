@@ -14,6 +14,7 @@ from ..sim.logs import SensorLog
 from ..sim.simulation import Rollout, simulate
 from ..trajectory import Trajectory
 from .dataset import ResidualData, random_training_trajectories, residual_dataset
+from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
 from .residual import GPResidual
 from .rigid_body_mean import RigidBodyMean
@@ -132,9 +133,11 @@ def offline_result(
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)
-    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual, opts.gp_velocity),
-                                        trajectory, config, sensors=sensors)
+    controller = config.controller(arms.nominal, residual, opts.gp_velocity)
+    rollout, seconds = timed_simulation(plant, controller, trajectory, config, sensors=sensors)
+    bound = rollout_error_bound(arms.nominal, rollout, controller.kp, controller.kd)
     gp = gp_block(residual, rollout, len(data), selection, test, opts)
     gp["noise_std"] = np.asarray(data.noise_std).tolist()
     gp["target_estimation"] = errors
-    return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp)
+    gp["error_bound"] = bound_summary(rollout, bound)
+    return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp, error_bound=bound)

@@ -20,6 +20,7 @@ from ..scenarios import RunConfig, Scenario, ScenarioResult, timed_simulation
 from ..sim.estimation import FixedLagSmoother
 from ..sim.sensors import Measurement
 from ..sim.simulation import Rollout, tracking_metrics
+from .error_bound import bound_summary, rollout_error_bound
 from .offline import gp_block
 from .options import LearningOptions, residual_prior
 from .residual import GPResidual
@@ -144,15 +145,14 @@ def online_result(
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
     if opts.online_reoptimize == "background" and opts.online_reoptimize_every:
         start_worker()  # before the loop: starting the worker process takes ~1 s
+    controller = config.controller(arms.nominal, residual, opts.gp_velocity)
     passes, seconds, learning = [], 0.0, []
     for p in range(opts.online_passes):
         progress(scenario.name, f"pass {p + 1}/{opts.online_passes}, learning online")
         learner.smoother = FixedLagSmoother(arms.nominal.nv, config.dt, opts.online_half_window)
         plant = config.plant_for(arms)
         with _bounded_steps():
-            rollout, dt = timed_simulation(plant, config.controller(arms.nominal, residual,
-                                                                    opts.gp_velocity),
-                                           traj, config, on_step=learner,
+            rollout, dt = timed_simulation(plant, controller, traj, config, on_step=learner,
                                            sensors=config.sensors_for(scenario, arms, p))
         learner.flush()
         learning.append(np.array(learner.step_items) > 0)
@@ -175,8 +175,12 @@ def online_result(
         "rms_error_per_pass": [tracking_metrics(r)["rms_error"] for r in passes],
         "reoptimize": residual.reoptimization_summary(),
     }
+    # each pass starts on the motion at rest: its bound starts from zero error
+    bound = np.concatenate([rollout_error_bound(arms.nominal, r, controller.kp, controller.kd)
+                            for r in passes])
+    gp["error_bound"] = bound_summary(rollout, bound)
     base = baseline if opts.online_passes == 1 else _concatenate([baseline] * opts.online_passes)
-    return ScenarioResult(rollout, seconds, baseline=base, gp=gp)
+    return ScenarioResult(rollout, seconds, baseline=base, gp=gp, error_bound=bound)
 
 
 def _p99_by_learning(step_ns: np.ndarray, learning: np.ndarray) -> dict:

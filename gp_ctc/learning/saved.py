@@ -17,6 +17,7 @@ from ..progress import QUIET, Progress
 from ..scenarios import RunConfig, Scenario, ScenarioResult, nominal_model_result, timed_simulation
 from ..sim.logs import SensorLog
 from .dataset import ResidualData
+from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
 from .residual import GPResidual
 from .targets import residual_data_from_logs
@@ -123,11 +124,12 @@ def nominal_or_saved_result(
     traj = scenario.trajectory_for(arms.nominal, config.seed)
     plant = config.plant_for(arms, real=scenario.plant == "real")
     progress(scenario.name, f"simulating with the saved residual model {folder}")
-    velocity = LearningOptions.from_config(config).gp_velocity
-    rollout, seconds = timed_simulation(plant, config.controller(arms.nominal, residual, velocity),
-                                        traj, config,
+    controller = config.controller(arms.nominal, residual, LearningOptions.from_config(config).gp_velocity)
+    rollout, seconds = timed_simulation(plant, controller, traj, config,
                                         sensors=config.sensors_for(scenario, arms))
+    bound = rollout_error_bound(arms.nominal, rollout, controller.kp, controller.kd)
     gp = {"n_train": None, "n_active": residual.n_active_per_joint, "selection": "saved",
           "fit_seconds": 0.0, "test_nmse": None, "mean_std": rollout.gp_std.mean(axis=0).tolist(),
-          "feature": residual.feature, "residual": str(folder.resolve())}
-    return ScenarioResult(rollout, seconds, baseline=baseline.rollout, gp=gp)
+          "feature": residual.feature, "residual": str(folder.resolve()),
+          "error_bound": bound_summary(rollout, bound)}
+    return ScenarioResult(rollout, seconds, baseline=baseline.rollout, gp=gp, error_bound=bound)

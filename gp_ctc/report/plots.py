@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from ..files import atomic_output
@@ -54,6 +55,7 @@ def plot_tracking(
     title: str,
     baseline: Rollout | None = None,
     joint_names: list[str] | None = None,
+    error_bound: np.ndarray | None = None,
 ) -> Path:
     """Write the tracking figure: positions vs desired, errors, and the GP's torque correction.
 
@@ -69,6 +71,8 @@ def plot_tracking(
         baseline: Optional nominal-model run of the same trajectory.
         joint_names: Labels per joint (nv of them), drawn as written; default ``joint 1``,
             ``joint 2``, ...
+        error_bound: Optional bound on |q_d − q| [rad], (N+1, nv), drawn as ± dotted lines
+            (the posterior's bound, :mod:`gp_ctc.learning.error_bound`).
 
     Returns:
         The written path.
@@ -96,6 +100,10 @@ def plot_tracking(
                     label="nominal model only" if j == 0 or cols > 1 else None)
         ax.plot(t, rollout.error[:, j], color=color, lw=1.2,
                 label="with GP" if baseline is not None and cols > 1 else label)
+        if error_bound is not None:
+            for sign in (1.0, -1.0):
+                ax.plot(t, sign * error_bound[:, j], ":", color=color, lw=0.9,
+                        label="bound (posterior)" if sign > 0 and (j == 0 or cols > 1) else None)
         ax.axhline(0.0, color="0.8", lw=0.8)
         ax.set_ylabel("error $q_d - q$ [rad]")
         if "gp" in rows:
