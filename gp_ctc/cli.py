@@ -75,6 +75,9 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
                    help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
                         "least-squares rigid-body regressor (rigid-body), with per-joint viscous and "
                         "Coulomb friction (rigid-body+friction)")
+    p.add_argument("--residual-basis", choices=["torque", "acceleration"],
+                   help="offline GP scenarios: the GPs learn the torque residual (default, the "
+                        "report's) or M(q)^-1 times it, the tracking loop's own drive")
     p.add_argument("--gp-velocity", choices=list(RESIDUAL_VELOCITIES),
                    help="the velocity the controller evaluates the GPs at: the desired one "
                         "(default; free of estimation noise) or the measured one (an estimate "
@@ -145,6 +148,8 @@ def _config(args: argparse.Namespace, **overrides):
             options["prior_mean"] = args.prior_mean.replace("-", "_")
         if args.gp_velocity is not None:
             options["gp_velocity"] = args.gp_velocity
+        if args.residual_basis is not None:
+            options["residual_basis"] = args.residual_basis
         if options:
             fields.update(options=options)
     fields.update(overrides)
@@ -167,6 +172,9 @@ def _cmd_run(args) -> int:
     if args.prior_mean != "zero" and "prior_mean" not in scenario.options:
         takers = [name for name, s in SCENARIOS.items() if "prior_mean" in s.options]
         raise InputError(f"--prior-mean applies to {', '.join(takers)}, not '{args.scenario}'")
+    if args.residual_basis is not None and "prior_mean" not in scenario.options:
+        takers = [name for name, s in SCENARIOS.items() if "prior_mean" in s.options]
+        raise InputError(f"--residual-basis applies to {', '.join(takers)}, not '{args.scenario}'")
     if args.residual is not None and "residual" not in scenario.options:
         takers = [name for name, s in SCENARIOS.items() if "residual" in s.options]
         raise InputError(f"--residual applies to {', '.join(takers)}, not '{args.scenario}' "

@@ -88,6 +88,11 @@ def test_gp_velocity_without_a_residual_exits_2(capsys, tmp_path):
     assert not (tmp_path / "metrics.json").exists()
 
 
+def test_residual_basis_only_on_offline_scenarios(capsys, tmp_path):
+    assert main(["run", "gp-online", "--residual-basis", "acceleration", "--out", str(tmp_path)]) == 2
+    assert "--residual-basis applies to gp-offline-known" in capsys.readouterr().err
+
+
 def test_gp_velocity_reaches_the_run_options():
     """--gp-velocity becomes the run's gp_velocity option, recorded in metrics.json's config;
     without it the option is left to the default (the desired velocity)."""
@@ -97,6 +102,8 @@ def test_gp_velocity_reaches_the_run_options():
     parse = build_parser().parse_args
     given = _config(parse(["run", "gp-online", "--gp-velocity", "measured"]))
     assert given.options == {"gp_velocity": "measured"}
+    basis = _config(parse(["run", "gp-offline-unknown", "--residual-basis", "acceleration"]))
+    assert basis.options == {"residual_basis": "acceleration"}
     default = _config(parse(["run", "gp-online"]))
     assert default.options == {} and LearningOptions.from_config(default).gp_velocity == "desired"
 

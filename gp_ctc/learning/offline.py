@@ -127,8 +127,8 @@ def offline_result(
     mean = None if opts.prior_mean == "zero" else RigidBodyMean(
         arms.nominal, friction=opts.prior_mean == "rigid_body+friction")
     residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points, selection=selection,
-                          objective=opts.objective, em_starts=opts.em_starts,
-                          prior_mean=mean, seed=config.seed).fit(data)
+                          objective=opts.objective, em_starts=opts.em_starts, prior_mean=mean,
+                          basis=opts.residual_basis, arm=arms.nominal, seed=config.seed).fit(data)
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,

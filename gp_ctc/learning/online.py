@@ -131,6 +131,9 @@ def online_result(
     if opts.prior_mean != "zero":
         raise InputError(f"{scenario.name} learns from no data: the {opts.prior_mean} prior mean needs "
                          "an offline fit; use it with the gp-offline-* scenarios")
+    if opts.residual_basis != "torque":
+        raise InputError(f"{scenario.name}: the {opts.residual_basis} basis is for offline fits "
+                         "(the online GPs' physically scaled hyperparameters are torques)")
     traj = scenario.trajectory_for(arms.nominal, config.seed)
     params, bounds = residual_prior(arms, opts.feature, opts)
     residual = GPResidual(

@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..scenarios import RunConfig
 from ..sim.control import DEFAULT_RESIDUAL_VELOCITY, RESIDUAL_VELOCITIES
 from ..sim.estimation import DEFAULT_HALF_WINDOW
+from .basis import BASES
 from .dataset import DEFAULT_RELATIVE_NOISE
 
 __all__ = ["PRIOR_MEANS", "TRAINING_DATA", "LearningOptions", "residual_prior"]
@@ -65,6 +66,9 @@ class LearningOptions:
             ``measured`` (the controller's q̇, a Kalman estimate with encoder sensing; the
             report's setting). GPs with a short lengthscale on their joint's velocity (friction
             near q̇ = 0) turn the estimate's noise into torque jitter; docs/plant.md.
+        residual_basis: Offline fits: what the GPs learn, ``torque`` (Δu [N m], the report's) or
+            ``acceleration`` (M̂(q)⁻¹ Δu [rad/s²], the tracking loop's own drive, mapped back
+            through M̂(q); :mod:`gp_ctc.learning.basis`, docs/uncertainty.md).
         online_half_window: Online: the fixed-lag smoother's half window L [samples]: a target
             for step k − L is formed at step k (encoder sensing). 15 (15 ms), shorter than the
             offline 25: over seeds 0–19 of gp-online the worst joint went from 8.9× to 13.2× and
@@ -119,6 +123,7 @@ class LearningOptions:
     objective: str = "dtc"
     prior_mean: str = "zero"
     gp_velocity: str = DEFAULT_RESIDUAL_VELOCITY
+    residual_basis: str = "torque"
     online_update_every: int = 5
     online_window: int = 400
     online_reoptimize_every: int = 0
@@ -151,6 +156,8 @@ class LearningOptions:
         starts = arm.em_starts if self.em_starts is None else self.em_starts
         if starts < 1:
             raise InputError(f"em_starts must be >= 1, got {starts}")
+        if self.residual_basis not in BASES:
+            raise InputError(f"unknown residual_basis '{self.residual_basis}'; choose from {BASES}")
         if self.gp_velocity not in RESIDUAL_VELOCITIES:
             raise InputError(f"unknown gp_velocity '{self.gp_velocity}'; choose from "
                              f"{RESIDUAL_VELOCITIES}")

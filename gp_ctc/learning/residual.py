@@ -15,12 +15,15 @@ from ..archive import check_array, check_int, read_json
 from ..errors import InputError
 from ..files import write_text_atomic
 from ..gp import FitOptions, MultiOutputSparseGP, OnlineOptions, SparseGP
+from .basis import BASES, AccelerationBasis
 from .dataset import FEATURE_MAPS, ResidualData, features
 from .rigid_body_mean import RigidBodyMean
 
 __all__ = ["GPResidual"]
 
-RESIDUAL_FORMAT = 1
+RESIDUAL_FORMAT = 2
+"""Written by :meth:`GPResidual.save`: 2 added ``basis``; files of format 1 (torque basis) load."""
+_READABLE_FORMATS = (1, 2)
 
 
 class GPResidual:
@@ -40,6 +43,10 @@ class GPResidual:
         prior_mean: A :class:`~gp_ctc.learning.rigid_body_mean.RigidBodyMean` under the GPs:
             :meth:`fit` fits it first and the GPs learn what it leaves. None: the GPs alone
             (the report's model).
+        basis: ``torque`` (the GPs learn Δu [N m], the report's) or ``acceleration`` (they learn
+            M̂(q)⁻¹ Δu [rad/s²], mapped back through M̂(q); :mod:`gp_ctc.learning.basis`).
+        arm: The nominal :class:`~gp_ctc.arms.robot.RobotModel`; needed for the acceleration
+            basis.
         gp_kwargs: Further SparseGP arguments (selection, objective, optimize, seed,
             blas_threads, ``fitting=FitOptions(...)``, ``online=OnlineOptions(...)``); fields of
             :class:`~gp_ctc.gp.FitOptions` and :class:`~gp_ctc.gp.OnlineOptions` (em_starts,
@@ -62,11 +69,17 @@ class GPResidual:
         params: dict | list[dict] | None = None,
         param_bounds: dict | list[dict] | None = None,
         prior_mean: RigidBodyMean | None = None,
+        basis: str = "torque",
+        arm=None,
         **gp_kwargs,
     ) -> None:
         features(feature, np.zeros((1, nv)), np.zeros((1, nv)), np.zeros((1, nv)))  # validates
         self.nv, self.feature, self.n_active = int(nv), feature, int(n_active)
         self.prior_mean = prior_mean
+        if basis not in BASES:
+            raise InputError(f"unknown residual basis {basis!r}; choose from {BASES}")
+        self.basis = basis
+        self._basis = AccelerationBasis(arm) if basis == "acceleration" else None
         settings = _gp_settings(gp_kwargs)
         seed = settings.pop("seed", 0)
         params, param_bounds = _per_joint("params", params, nv), _per_joint(
@@ -107,6 +120,8 @@ class GPResidual:
         y = data.y
         if self.prior_mean is not None:
             y = y - self.prior_mean.fit(data).predict(data.q, data.dq, data.ddq)
+        if self._basis is not None:
+            y = self._basis.targets(data.q, y)
         self.offset = y.mean(axis=0)
         # column-contiguous targets: each GP's fit depends on the summation order of its dot
         # products, and the per-joint fits have always seen contiguous vectors
@@ -130,9 +145,12 @@ class GPResidual:
                 does the others (and counts the insertions).
         """
         x = self._map(q, dq, ddq)
-        y = np.asarray(y, dtype=np.float64) - self.offset
+        y = np.asarray(y, dtype=np.float64)
         if self.prior_mean is not None:
             y = y - self.prior_mean.predict_one(q, dq, ddq)
+        if self._basis is not None:
+            y = self._basis.target_one(q, y)
+        y = y - self.offset
         if joints is None and finish:
             self._has_data = True
             return int(self.model.update(x, y).sum())
@@ -165,6 +183,8 @@ class GPResidual:
         else:  # all joints in one stacked evaluation, rebuilt after each fit or update
             mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
             mean += self.offset
+            if self._basis is not None:
+                mean, std = self._basis.mean_one(q, mean), self._basis.std_one(q, std)
         if self.prior_mean is not None:
             mean += self.prior_mean.predict_one(q, dq, v)
         return mean, std
@@ -177,6 +197,8 @@ class GPResidual:
         else:
             mean = self.model.predict_mean_point(self._map(q, dq, v))
             mean += self.offset
+            if self._basis is not None:
+                mean = self._basis.mean_one(q, mean)
         if self.prior_mean is not None:
             mean += self.prior_mean.predict_one(q, dq, v)
         return mean
@@ -187,6 +209,8 @@ class GPResidual:
         """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
         mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
         mean += self.offset
+        if self._basis is not None:
+            mean, std = self._basis.torques(q, mean, std)
         if self.prior_mean is not None:
             mean += self.prior_mean.predict(q, dq, ddq)
         return mean, std
@@ -238,7 +262,7 @@ class GPResidual:
             gp.save(folder / f"gp_{j}.npz")
         meta = {"format_version": RESIDUAL_FORMAT, "nv": self.nv, "feature": self.feature,
                 "n_active": self.n_active, "fit_seconds": self.fit_seconds,
-                "offset": self.offset.tolist(),
+                "offset": self.offset.tolist(), "basis": self.basis,
                 "prior_mean": None if self.prior_mean is None else self.prior_mean.to_dict()}
         write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
         return folder
@@ -256,16 +280,17 @@ class GPResidual:
         Args:
             folder: What :meth:`save` wrote.
             model: The nominal :class:`~gp_ctc.arms.robot.RobotModel`; needed only when the file
-                holds a rigid-body prior mean.
+                holds a rigid-body prior mean or an acceleration-basis model (``basis``, absent
+                in older files: torque).
         """
         folder = Path(folder)
         path = folder / "residual.json"
         if not folder.is_dir():
             raise InputError(f"{folder}: no such residual model folder")
         meta = read_json(path, "residual model")
-        if not isinstance(meta, dict) or meta.get("format_version") != RESIDUAL_FORMAT:
+        if not isinstance(meta, dict) or meta.get("format_version") not in _READABLE_FORMATS:
             version = meta.get("format_version") if isinstance(meta, dict) else None
-            raise InputError(f"{path}: format {version}, expected {RESIDUAL_FORMAT}")
+            raise InputError(f"{path}: format {version}, expected one of {_READABLE_FORMATS}")
         for key in ("nv", "feature", "n_active"):
             if key not in meta:
                 raise InputError(f"{path}: field '{key}' is missing")
@@ -274,8 +299,14 @@ class GPResidual:
         if not isinstance(meta["feature"], str) or meta["feature"] not in FEATURE_MAPS:
             raise InputError(f"{path}: field 'feature' is {meta['feature']!r}; known: "
                              f"{sorted(FEATURE_MAPS)}")
+        basis = meta.get("basis", "torque")  # files before the acceleration basis: torque
+        if basis not in BASES:
+            raise InputError(f"{path}: field 'basis' is {basis!r}; known: {list(BASES)}")
+        if basis == "acceleration" and model is None:
+            raise InputError(f"{path}: an acceleration-basis model; pass the nominal arm, "
+                             "GPResidual.load(folder, model=...)")
         try:
-            out = cls(nv, meta["feature"], meta["n_active"])
+            out = cls(nv, meta["feature"], meta["n_active"], basis=basis, arm=model)
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"{path}: bad nv, feature or n_active ({exc!r})") from exc
         files = sorted((p.name for p in folder.glob("gp_*.npz")

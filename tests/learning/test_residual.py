@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from gp_ctc.errors import InputError
 from gp_ctc.learning.residual import GPResidual
 
 
@@ -81,3 +82,56 @@ def test_a_run_records_the_same_std_in_one_batch_as_step_by_step(small_data, arm
     # two formulas for the variance (a difference of near-equal terms): agreement to ~1e-8
     np.testing.assert_allclose(batch.gp_std, steps.gp_std, rtol=1e-6, atol=1e-9)
     assert batch.gp_std.shape == (301, 2) and np.all(batch.gp_std > 0)
+
+
+def test_acceleration_basis_maps_through_the_mass_matrix(arms, small_data):
+    """GPs on z = M̂⁻¹ Δu: the batch, one-point and mean-only predictions are M̂ μ_z (+ the
+    offset in z), the std sqrt(M̂² σ_z²), equal to the inner GPs' predictions mapped by hand."""
+    from gp_ctc.learning.basis import AccelerationBasis
+
+    nominal, data = arms.nominal, small_data
+    res = GPResidual(2, "periodic", 20, basis="acceleration", arm=nominal, seed=0).fit(data)
+    z = AccelerationBasis(nominal).targets(data.q, data.y)
+    masses = np.array([nominal.mass_matrix(q) for q in data.q])
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", masses, z), data.y, rtol=1e-10, atol=1e-12)
+    q, dq, v = data.q[:5], data.dq[:5], data.ddq[:5]
+    inner_mean, inner_std = res.model.predict(res.inputs(q, dq, v), return_std=True)
+    mean, std = res.predict(q, dq, v)
+    for k in range(5):
+        M = masses[k]
+        np.testing.assert_allclose(mean[k], M @ (inner_mean[k] + res.offset), rtol=1e-10)
+        np.testing.assert_allclose(std[k], np.sqrt(M**2 @ inner_std[k] ** 2), rtol=1e-10)
+        # the one-point paths' rounding (1e-6 relative, as in the torque basis) mixed by M̂
+        scale = 1e-5 * np.max(np.abs(mean[k]))
+        m1, s1 = res.predict_step(q[k], dq[k], v[k])
+        np.testing.assert_allclose(m1, mean[k], rtol=0, atol=scale)
+        np.testing.assert_allclose(s1, std[k], rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(res.predict_mean_step(q[k], dq[k], v[k]), mean[k], rtol=0, atol=scale)
+    with pytest.raises(InputError, match="needs the nominal arm"):
+        GPResidual(2, "periodic", 20, basis="acceleration")
+    with pytest.raises(InputError, match="unknown residual basis"):
+        GPResidual(2, "periodic", 20, basis="jerk")
+
+
+def test_acceleration_basis_survives_save_and_load(arms, small_data, tmp_path):
+    """Saved and loaded, an acceleration-basis model predicts the same; loading it needs the arm."""
+    res = GPResidual(2, "periodic", 20, basis="acceleration", arm=arms.nominal, seed=0).fit(small_data)
+    res.save(tmp_path / "m")
+    with pytest.raises(InputError, match="acceleration-basis model; pass the nominal arm"):
+        GPResidual.load(tmp_path / "m")
+    back = GPResidual.load(tmp_path / "m", model=arms.nominal)
+    assert back.basis == "acceleration"
+    q, dq, ddq = small_data.q[:9], small_data.dq[:9], small_data.ddq[:9]
+    np.testing.assert_allclose(back.predict(q, dq, ddq)[0], res.predict(q, dq, ddq)[0], rtol=1e-12)
+
+
+def test_format_1_files_load_in_the_torque_basis(small_data, tmp_path):
+    """A file written before the basis existed (format 1, no 'basis') is a torque model."""
+    import json
+
+    GPResidual(2, "periodic", 20, seed=0).fit(small_data).save(tmp_path / "m")
+    meta = json.loads((tmp_path / "m" / "residual.json").read_text())
+    meta["format_version"] = 1
+    del meta["basis"]
+    (tmp_path / "m" / "residual.json").write_text(json.dumps(meta))
+    assert GPResidual.load(tmp_path / "m").basis == "torque"
