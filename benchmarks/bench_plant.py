@@ -55,7 +55,7 @@ from gp_ctc.learning.options import LearningOptions  # noqa: E402
 from gp_ctc.learning.rigid_body_mean import RigidBodyMean  # noqa: E402
 from gp_ctc.progress import QUIET  # noqa: E402
 from gp_ctc.scenarios import RunConfig, get_scenario, run_scenario, timed_simulation  # noqa: E402
-from gp_ctc.sim.control import DEFAULT_RESIDUAL_VELOCITY  # noqa: E402
+from gp_ctc.sim.control import DEFAULT_GP_QUERY  # noqa: E402
 from gp_ctc.sim.simulation import tracking_metrics  # noqa: E402
 
 TARGET = 3.0
@@ -409,7 +409,7 @@ error on the same motion, plant and sensors / the RMS error with the method, per
 unknown); (b) GPs alone (prior mean zero); (c) the rigid-body + friction regressor alone, fitted
 on the training data, no GPs; (d) that regressor as the GPs' prior mean
 (`--prior-mean rigid-body+friction`). The controller evaluates (b), (c) and (d) at the desired
-velocity (`gp_velocity`'s default, {DEFAULT_RESIDUAL_VELOCITY!r}). Bold: below 3×. Accuracy figures do not
+velocity (`gp_query`'s default, {DEFAULT_GP_QUERY!r}: (q, q̇_d, v)). Bold: below 3×. Accuracy figures do not
 depend on the machine's load; the real-time factors were measured on a shared 2-core machine with other jobs
 running and are rough.
 

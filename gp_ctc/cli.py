@@ -12,7 +12,7 @@ from pathlib import Path
 from .arms.sources import EXAMPLE_ARMS
 from .errors import InputError
 from .progress import Progress
-from .sim.control import RESIDUAL_VELOCITIES
+from .sim.control import GP_QUERIES
 from .sim.sensors import SENSING
 
 __all__ = ["build_parser", "main", "run_from_script"]
@@ -78,10 +78,11 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--residual-basis", choices=["torque", "acceleration"],
                    help="offline GP scenarios: the GPs learn the torque residual (default, the "
                         "report's) or M(q)^-1 times it, the tracking loop's own drive")
-    p.add_argument("--gp-velocity", choices=list(RESIDUAL_VELOCITIES),
-                   help="the velocity the controller evaluates the GPs at: the desired one "
-                        "(default; free of estimation noise) or the measured one (an estimate "
-                        "with encoder sensing; the report's setting)")
+    p.add_argument("--gp-query", choices=[g.replace("_", "-") for g in GP_QUERIES],
+                   help="where the controller evaluates the GPs: (q, q̇, v) with the measured "
+                        "(estimated) velocity (measured, the report's), with the desired velocity "
+                        "(desired-velocity, default), or at the desired state (desired: a pure "
+                        "feedforward)"),
     p.add_argument("--sensors", choices=list(SENSING),
                    help="what the robot measures: encoder positions and torques (the learning "
                         "scenarios' default) or the exact state (ideal; the fl-* default)")
@@ -146,8 +147,8 @@ def _config(args: argparse.Namespace, **overrides):
         options = {}
         if args.prior_mean != "zero":
             options["prior_mean"] = args.prior_mean.replace("-", "_")
-        if args.gp_velocity is not None:
-            options["gp_velocity"] = args.gp_velocity
+        if args.gp_query is not None:
+            options["gp_query"] = args.gp_query.replace("-", "_")
         if args.residual_basis is not None:
             options["residual_basis"] = args.residual_basis
         if options:
@@ -179,9 +180,9 @@ def _cmd_run(args) -> int:
         takers = [name for name, s in SCENARIOS.items() if "residual" in s.options]
         raise InputError(f"--residual applies to {', '.join(takers)}, not '{args.scenario}' "
                          "(it learns its own residual)")
-    if (args.gp_velocity is not None and args.residual is None
+    if (args.gp_query is not None and args.residual is None
             and "residual" in scenario.options):
-        raise InputError(f"--gp-velocity applies to the GP scenarios and to runs with --residual, "
+        raise InputError(f"--gp-query applies to the GP scenarios and to runs with --residual, "
                          f"not to '{args.scenario}' alone")
     out = args.out or Path("results") / args.scenario
     metrics = run_scenario(args.scenario, _config(args), out, Progress())

@@ -25,7 +25,7 @@ from .errors import InputError
 from .files import run_folder, write_text_atomic
 from .progress import QUIET, Progress
 from .report.plots import plot_tracking
-from .sim.control import DEFAULT_RESIDUAL_VELOCITY, ComputedTorque, default_gains
+from .sim.control import DEFAULT_GP_QUERY, ComputedTorque, default_gains
 from .sim.effects import PlantEffects, load_effects
 from .sim.logs import SensorLog
 from .sim.plant import Plant, make_plant
@@ -196,13 +196,13 @@ class RunConfig:
                        seed=seed)
 
     def controller(self, model, residual=None,
-                   residual_velocity: str = DEFAULT_RESIDUAL_VELOCITY) -> ComputedTorque:
+                   gp_query: str = DEFAULT_GP_QUERY) -> ComputedTorque:
         """The computed-torque controller on ``model`` with this run's gains (a residual, if
-        given, evaluated at the ``residual_velocity``: ``desired`` or ``measured``)."""
+        given, evaluated at the ``gp_query``, one of ``sim.control.GP_QUERIES``)."""
         kp_default, kd_default = default_gains(model.nv)
         kp = kp_default if self.kp is None else self.kp
         kd = kd_default if self.kd is None else self.kd
-        return ComputedTorque(model, kp, kd, residual=residual, residual_velocity=residual_velocity)
+        return ComputedTorque(model, kp, kd, residual=residual, gp_query=gp_query)
 
 
 @dataclass

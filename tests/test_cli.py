@@ -80,11 +80,11 @@ def test_prior_mean_on_a_scenario_that_does_not_take_it_exits_2(capsys, tmp_path
     assert not (tmp_path / "metrics.json").exists()
 
 
-def test_gp_velocity_without_a_residual_exits_2(capsys, tmp_path):
-    """--gp-velocity on a nominal-model scenario without --residual would change nothing: exit
+def test_gp_query_without_a_residual_exits_2(capsys, tmp_path):
+    """--gp-query on a nominal-model scenario without --residual would change nothing: exit
     2 naming the flag, before anything runs."""
-    assert main(["run", "fl-mismatch", "--gp-velocity", "measured", "--out", str(tmp_path)]) == 2
-    assert "--gp-velocity applies to the GP scenarios" in capsys.readouterr().err
+    assert main(["run", "fl-mismatch", "--gp-query", "measured", "--out", str(tmp_path)]) == 2
+    assert "--gp-query applies to the GP scenarios" in capsys.readouterr().err
     assert not (tmp_path / "metrics.json").exists()
 
 
@@ -93,19 +93,19 @@ def test_residual_basis_only_on_offline_scenarios(capsys, tmp_path):
     assert "--residual-basis applies to gp-offline-known" in capsys.readouterr().err
 
 
-def test_gp_velocity_reaches_the_run_options():
-    """--gp-velocity becomes the run's gp_velocity option, recorded in metrics.json's config;
+def test_gp_query_reaches_the_run_options():
+    """--gp-query becomes the run's gp_query option, recorded in metrics.json's config;
     without it the option is left to the default (the desired velocity)."""
     from gp_ctc.cli import _config, build_parser
     from gp_ctc.learning.options import LearningOptions
 
     parse = build_parser().parse_args
-    given = _config(parse(["run", "gp-online", "--gp-velocity", "measured"]))
-    assert given.options == {"gp_velocity": "measured"}
+    given = _config(parse(["run", "gp-online", "--gp-query", "desired-velocity"]))
+    assert given.options == {"gp_query": "desired_velocity"}
     basis = _config(parse(["run", "gp-offline-unknown", "--residual-basis", "acceleration"]))
     assert basis.options == {"residual_basis": "acceleration"}
     default = _config(parse(["run", "gp-online"]))
-    assert default.options == {} and LearningOptions.from_config(default).gp_velocity == "desired"
+    assert default.options == {} and LearningOptions.from_config(default).gp_query == "desired_velocity"
 
 
 def test_diverging_run_exits_1_with_one_line(tmp_path, capsys):

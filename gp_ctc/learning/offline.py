@@ -133,7 +133,7 @@ def offline_result(
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)
-    controller = config.controller(arms.nominal, residual, opts.gp_velocity)
+    controller = config.controller(arms.nominal, residual, opts.gp_query)
     rollout, seconds = timed_simulation(plant, controller, trajectory, config, sensors=sensors)
     bound = rollout_error_bound(arms.nominal, rollout, controller.kp, controller.kd)
     gp = gp_block(residual, rollout, len(data), selection, test, opts)

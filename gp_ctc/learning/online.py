@@ -148,7 +148,7 @@ def online_result(
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
     if opts.online_reoptimize == "background" and opts.online_reoptimize_every:
         start_worker()  # before the loop: starting the worker process takes ~1 s
-    controller = config.controller(arms.nominal, residual, opts.gp_velocity)
+    controller = config.controller(arms.nominal, residual, opts.gp_query)
     passes, seconds, learning = [], 0.0, []
     for p in range(opts.online_passes):
         progress(scenario.name, f"pass {p + 1}/{opts.online_passes}, learning online")

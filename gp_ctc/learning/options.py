@@ -12,7 +12,7 @@ from ..arms.robot import RobotModel
 from ..arms.sources import LearningDefaults
 from ..errors import InputError
 from ..scenarios import RunConfig
-from ..sim.control import DEFAULT_RESIDUAL_VELOCITY, RESIDUAL_VELOCITIES
+from ..sim.control import DEFAULT_GP_QUERY, GP_QUERIES
 from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .basis import BASES
 from .dataset import DEFAULT_RELATIVE_NOISE
@@ -61,11 +61,13 @@ class LearningOptions:
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
             span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
             2R, the changed link lengths; docs/any-arm.md.
-        gp_velocity: The velocity at which the controller evaluates the GPs: ``desired`` (q̇_d;
-            q and the commanded acceleration stay the measured position and v; the default) or
-            ``measured`` (the controller's q̇, a Kalman estimate with encoder sensing; the
-            report's setting). GPs with a short lengthscale on their joint's velocity (friction
-            near q̇ = 0) turn the estimate's noise into torque jitter; docs/plant.md.
+        gp_query: Where the controller evaluates the GPs: ``desired_velocity`` ((q, q̇_d, v):
+            the measured position, the desired velocity, the commanded acceleration; the
+            default), ``measured`` ((q, q̂̇, v), q̂̇ a Kalman estimate with encoder sensing; the
+            report's setting) or ``desired`` ((q_d, q̇_d, q̈_d): a pure feedforward). GPs with a
+            short lengthscale on their joint's velocity (friction near q̇ = 0) turn the
+            estimate's noise into torque jitter (docs/plant.md); GPs evaluated at v change the
+            loop's gain through ∂μ/∂v (docs/uncertainty.md).
         residual_basis: Offline fits: what the GPs learn, ``torque`` (Δu [N m], the report's) or
             ``acceleration`` (M̂(q)⁻¹ Δu [rad/s²], the tracking loop's own drive, mapped back
             through M̂(q); :mod:`gp_ctc.learning.basis`, docs/uncertainty.md).
@@ -122,7 +124,7 @@ class LearningOptions:
     n_test_trajectories: int = 3
     objective: str = "dtc"
     prior_mean: str = "zero"
-    gp_velocity: str = DEFAULT_RESIDUAL_VELOCITY
+    gp_query: str = DEFAULT_GP_QUERY
     residual_basis: str = "torque"
     online_update_every: int = 5
     online_window: int = 400
@@ -158,9 +160,8 @@ class LearningOptions:
             raise InputError(f"em_starts must be >= 1, got {starts}")
         if self.residual_basis not in BASES:
             raise InputError(f"unknown residual_basis '{self.residual_basis}'; choose from {BASES}")
-        if self.gp_velocity not in RESIDUAL_VELOCITIES:
-            raise InputError(f"unknown gp_velocity '{self.gp_velocity}'; choose from "
-                             f"{RESIDUAL_VELOCITIES}")
+        if self.gp_query not in GP_QUERIES:
+            raise InputError(f"unknown gp_query '{self.gp_query}'; choose from {GP_QUERIES}")
         data = self.training_data or ("model" if sensing == "ideal" else "logs")
         if data not in TRAINING_DATA:
             raise InputError(f"unknown training_data '{data}'; choose from {TRAINING_DATA}")

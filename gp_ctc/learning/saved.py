@@ -124,7 +124,7 @@ def nominal_or_saved_result(
     traj = scenario.trajectory_for(arms.nominal, config.seed)
     plant = config.plant_for(arms, real=scenario.plant == "real")
     progress(scenario.name, f"simulating with the saved residual model {folder}")
-    controller = config.controller(arms.nominal, residual, LearningOptions.from_config(config).gp_velocity)
+    controller = config.controller(arms.nominal, residual, LearningOptions.from_config(config).gp_query)
     rollout, seconds = timed_simulation(plant, controller, traj, config,
                                         sensors=config.sensors_for(scenario, arms))
     bound = rollout_error_bound(arms.nominal, rollout, controller.kp, controller.kd)

@@ -10,16 +10,18 @@ import pinocchio as pin
 from ..arms.robot import RobotModel
 from ..errors import InputError
 
-__all__ = ["DEFAULT_RESIDUAL_VELOCITY", "RESIDUAL_VELOCITIES", "ComputedTorque", "ResidualModel",
-           "default_gains"]
+__all__ = ["DEFAULT_GP_QUERY", "GP_QUERIES", "ComputedTorque", "ResidualModel", "default_gains"]
 
-RESIDUAL_VELOCITIES = ("measured", "desired")
-"""Values of ``ComputedTorque(residual_velocity=...)``."""
-DEFAULT_RESIDUAL_VELOCITY = "desired"
-"""The residual's velocity input by default: q̇_d. Measured on the full-effects UR5 and Panda, the
+GP_QUERIES = ("measured", "desired_velocity", "desired")
+"""Where ``ComputedTorque(gp_query=...)`` evaluates the residual: at (q, q̇, v) (``measured``:
+the controller's q̇, an estimate with encoder sensing, and the commanded acceleration v; the
+report's setting), at (q, q̇_d, v) (``desired_velocity``) or at the desired state
+(q_d, q̇_d, q̈_d) (``desired``: a pure feedforward, independent of the feedback)."""
+DEFAULT_GP_QUERY = "desired_velocity"
+"""The residual's query by default: (q, q̇_d, v). Measured on the full-effects UR5 and Panda, the
 GPs at the estimated velocity turn its noise into torque jitter wherever they have a short
 velocity lengthscale (friction near q̇ = 0); at q̇_d every joint tracked better and the 2R did not
-change (docs/plant.md)."""
+change (docs/plant.md). ``desired`` is measured in docs/uncertainty.md."""
 
 
 class ResidualModel(Protocol):
@@ -56,8 +58,8 @@ class ComputedTorque:
     """u = M(q) (q̈_d + Kp e + Kd ė) + c(q, q̇) + g(q) [+ residual mean], e = q_d − q.
 
     The model terms come from ``model`` (the nominal arm); M v + c + g is one RNEA call at
-    (q, q̇, v). With a residual model its mean at (q, q̇, v) (or (q, q̇_d, v), see
-    ``residual_velocity``) is added (kept in ``last_mean``);
+    (q, q̇, v). With a residual model its mean at the ``gp_query`` (by default (q, q̇_d, v))
+    is added (kept in ``last_mean``);
     ``last_std`` gives its std there (computed when read, if the model has a mean-only
     ``predict_mean_step``).
 
@@ -66,19 +68,15 @@ class ComputedTorque:
         kp: Proportional gains [1/s^2], scalar or shape (nv,).
         kd: Derivative gains [1/s], scalar or shape (nv,).
         residual: Learned torque residual, or None.
-        residual_velocity: The velocity the residual is evaluated at: ``desired`` (q̇_d, free of
-            estimation noise; q and v stay the measured position and the commanded
-            acceleration; the default) or ``measured`` (the controller's q̇, an estimate with
-            encoder sensing; the report's setting).
+        gp_query: Where the residual is evaluated, one of :data:`GP_QUERIES`.
     """
 
     def __init__(
         self, model: RobotModel, kp=1000.0, kd=100.0, residual: ResidualModel | None = None,
-        residual_velocity: str = DEFAULT_RESIDUAL_VELOCITY,
+        gp_query: str = DEFAULT_GP_QUERY,
     ) -> None:
-        if residual_velocity not in RESIDUAL_VELOCITIES:
-            raise InputError(f"residual_velocity must be one of {RESIDUAL_VELOCITIES}, "
-                             f"got {residual_velocity!r}")
+        if gp_query not in GP_QUERIES:
+            raise InputError(f"gp_query must be one of {GP_QUERIES}, got {gp_query!r}")
         self.model = model
         self.kp = _gain("kp", kp, model.nv)
         self.kd = _gain("kd", kd, model.nv)
@@ -87,12 +85,13 @@ class ComputedTorque:
         self._query: tuple | None = None  # (q, q̇, v) of the last correction, for last_std
         self._std: np.ndarray | None = np.zeros(model.nv)
         self._mean_only = hasattr(residual, "predict_mean_step")
-        self._desired_velocity = residual_velocity == "desired"
+        self._query_kind = GP_QUERIES.index(gp_query)  # 0 measured, 1 q̇_d, 2 desired state
         self._pin_model, self._pin_data = model.model, model.data
 
     @property
     def last_query(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, q̇, v) [rad, rad/s, rad/s²] at which the last command was corrected."""
+        """(q, q̇, q̈) [rad, rad/s, rad/s²] at which the last command was corrected (the
+        ``gp_query``'s: by default (q, q̇_d, v))."""
         return self._query
 
     @property
@@ -120,8 +119,10 @@ class ComputedTorque:
         v = ddq_des + self.kp * (q_des - q) + self.kd * (dq_des - dq)
         u = pin.rnea(self._pin_model, self._pin_data, q, dq, v)
         if self.residual is not None:
-            if self._desired_velocity:
+            if self._query_kind == 1:
                 dq = dq_des
+            elif self._query_kind == 2:
+                q, dq, v = q_des, dq_des, ddq_des
             if self._mean_only:
                 self.last_mean = self.residual.predict_mean_step(q, dq, v)
                 self._query, self._std = (q, dq, v), None

@@ -62,7 +62,7 @@ def test_closed_loop_error_stays_inside_the_bound(nominal_2r, real_2r):
     zero-order hold's O(dt) part), and the bound is not vacuous: its RMS within 2.5× of the
     error's (1.8× and 1.4× measured)."""
     ctl = ComputedTorque(nominal_2r, residual=_CoveringResidual(nominal_2r, real_2r, 0.3, 2.0),
-                         residual_velocity="measured")
+                         gp_query="measured")
     traj = reference_trajectory(nominal_2r)
     rollout = simulate(real_2r, ctl, traj, duration=2.0)
     bound = tracking_error_bound(nominal_2r, rollout.t, rollout.q, rollout.gp_std, ctl.kp, ctl.kd)

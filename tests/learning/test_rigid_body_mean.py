@@ -179,8 +179,8 @@ def test_friction_columns_recover_viscous_and_coulomb_friction(ur5_pair):
     assert back.friction and np.array_equal(back.delta, with_friction.delta)
 
 
-def test_gp_velocity_option_is_checked():
-    """gp_velocity is ``measured`` or ``desired``; anything else is named."""
-    with pytest.raises(ValueError, match="unknown gp_velocity 'estimated'"):
-        LearningOptions(gp_velocity="estimated").resolved(load_arm_pair())
-    assert LearningOptions(gp_velocity="desired").resolved(load_arm_pair()).gp_velocity == "desired"
+def test_gp_query_option_is_checked():
+    """gp_query is one of GP_QUERIES; anything else is named."""
+    with pytest.raises(ValueError, match="unknown gp_query 'estimated'"):
+        LearningOptions(gp_query="estimated").resolved(load_arm_pair())
+    assert LearningOptions(gp_query="desired").resolved(load_arm_pair()).gp_query == "desired"

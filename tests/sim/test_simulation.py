@@ -66,24 +66,25 @@ class _Recording:
         return np.array([0.5, -0.25])
 
 
-@pytest.mark.parametrize("velocity", ["measured", "desired"])
-def test_residual_is_added_at_the_measured_or_the_desired_velocity(nominal_2r, rng, velocity):
-    """The residual's mean is added to the law; it is evaluated at (q, q̇, v), or at
-    (q, q̇_d, v) with residual_velocity='desired' (q and v unchanged); an unknown value is an
-    InputError naming the setting."""
+@pytest.mark.parametrize("query", ["measured", "desired_velocity", "desired"])
+def test_residual_is_added_at_its_query(nominal_2r, rng, query):
+    """The residual's mean is added to the law; it is evaluated at (q, q̇, v) (``measured``),
+    (q, q̇_d, v) (``desired_velocity``) or (q_d, q̇_d, q̈_d) (``desired``); an unknown value is
+    an InputError naming the setting."""
     res = _Recording()
-    ctl = ComputedTorque(nominal_2r, residual=res, residual_velocity=velocity)
+    ctl = ComputedTorque(nominal_2r, residual=res, gp_query=query)
     plain = ComputedTorque(nominal_2r)
     q, dq, qd, dqd, ddqd = rng.normal(size=(5, 2))
     u = ctl.command(q, dq, qd, dqd, ddqd)
     np.testing.assert_allclose(u - plain.command(q, dq, qd, dqd, ddqd), [0.5, -0.25], atol=1e-12)
     (q_in, dq_in, v_in), = res.asked
     v = ddqd + 1000.0 * (qd - q) + 100.0 * (dqd - dq)
-    np.testing.assert_array_equal(q_in, q)
-    np.testing.assert_allclose(v_in, v, rtol=1e-14)
-    np.testing.assert_array_equal(dq_in, dq if velocity == "measured" else dqd)
-    with pytest.raises(ValueError, match="residual_velocity must be one of"):
-        ComputedTorque(nominal_2r, residual=res, residual_velocity="estimated")
+    expected = {"measured": (q, dq, v), "desired_velocity": (q, dqd, v), "desired": (qd, dqd, ddqd)}
+    for got, want in zip((q_in, dq_in, v_in), expected[query], strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-14)
+    assert ctl.last_query is not None
+    with pytest.raises(ValueError, match="gp_query must be one of"):
+        ComputedTorque(nominal_2r, residual=res, gp_query="estimated")
 
 
 def test_substeps_converge(real_2r, nominal_2r):
