@@ -1,0 +1,204 @@
+"""Arms nobody tuned for (issue 18): gp-offline-unknown on every example-robot-data arm, one set of defaults.
+
+Run: ``.venv/bin/python benchmarks/bench_arms.py [--arms ur3 ur5 ...] [--seeds 5] [--m 100]
+[--variants default ...] [--state FILE] [--fresh]``; writes the ``arms`` section of
+benchmarks/RESULTS.md after every run.
+
+Every run is ``gp-ctc run gp-offline-unknown --robot ARM --seed S --active-points M`` with the
+library's defaults (encoder sensing, rigid plant, training data from logs of the nominal
+controller); a *variant* changes named options only (``VARIANTS``), the same for every arm. The
+training logs depend on the arm and seed alone, so the variants of one arm and seed share them.
+Per run: the improvement per joint, the held-out nMSE and ±2σ coverage, and the posterior's
+tracking-error bound beside the measured error.
+
+Targets (issue 18): on every arm and seed no joint worse than the nominal model alone
+(improvement ≥ 1); ≥ 3× on every joint in ≥ 90 % of the arm × seed runs; the ±2σ band's
+held-out coverage within [90 %, 99 %] on every joint.
+
+The finished runs are kept in a JSON file in the repository (``--state``, default
+benchmarks/state/arms-m<M>.json), written whole after every run: the study takes hours on two
+cores, and a re-run, in this session or a later one, finishes only what is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _results import machine_line, write_section  # noqa: E402
+
+from gp_ctc.arms.sources import EXAMPLE_ARMS  # noqa: E402
+from gp_ctc.files import write_text_atomic  # noqa: E402
+from gp_ctc.learning import offline as _offline  # noqa: E402
+from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
+
+SCENARIO = "gp-offline-unknown"
+TARGET, FLOOR, RUN_SHARE = 3.0, 1.0, 0.9
+COVERAGE = (0.90, 0.99)
+VARIANTS: dict[str, dict] = {
+    "default": {},
+    "torque-v": {"gp_query": "desired_velocity", "residual_basis": "torque"},
+    "torque-ff": {"gp_query": "desired", "residual_basis": "torque"},
+    "accel-v": {"gp_query": "desired_velocity", "residual_basis": "acceleration"},
+    "accel-ff": {"gp_query": "desired", "residual_basis": "acceleration"},
+}
+"""Option sets, the same for every arm: ``default`` the library's defaults."""
+
+# ---------------------------------------------------------------------- shared training logs
+_original_datasets = _offline._datasets
+_cache: dict = {}
+
+
+def _shared_datasets(scenario, arms, config, opts, extra, progress):
+    """``offline._datasets`` behind a one-entry cache keyed on the arm, seed and m: the logs do
+    not depend on the variant's options (the GPs' basis and query)."""
+    key = (arms.name, config.seed, config.active_points)
+    if key not in _cache:
+        _cache.clear()
+        _cache[key] = _original_datasets(scenario, arms, config, opts, extra, progress)
+    return _cache[key]
+
+
+_offline._datasets = _shared_datasets
+
+
+def run_one(arm: str, seed: int, m: int, variant: str, work: Path) -> dict:
+    """One gp-offline-unknown run; the figures the tables need."""
+    config = RunConfig(robot=arm, seed=seed, active_points=m, replay=False,
+                       options=dict(VARIANTS[variant]))
+    metrics = run_scenario(SCENARIO, config, work / f"{arm}-{seed}-{variant}")
+    gp = metrics["gp"]
+    return {"improvement": metrics["improvement"], "baseline": metrics["baseline"]["rms_error"],
+            "rms": metrics["tracking"]["rms_error"], "test_nmse": gp["test_nmse"],
+            "coverage": gp["test_coverage_2sigma"], "bound": gp["error_bound"],
+            "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
+            "realtime_factor": metrics["timing"]["realtime_factor"]}
+
+
+class State:
+    """Finished runs by key ``arm/seed/variant``, in a JSON file written whole after each run."""
+
+    def __init__(self, path: Path, fresh: bool) -> None:
+        self.path = path
+        self.runs: dict = {} if fresh or not path.exists() else json.loads(path.read_text())
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+    def put(self, key: str, value: dict) -> None:
+        self.runs[key] = value
+        write_text_atomic(self.path, json.dumps(self.runs, indent=1) + "\n")
+
+
+# ---------------------------------------------------------------------- markdown
+def _imp(values) -> str:
+    return " / ".join(f"**{v:.3g}**" if v < TARGET else f"{v:.3g}" for v in values)
+
+
+def markdown(args, state: State) -> str:
+    """The section: per variant the targets' verdicts, then every run."""
+    keys = [(a, s, v) for v in args.variants for a in args.arms for s in range(args.seeds)]
+    done = [k for k in keys if f"{k[0]}/{k[1]}/{k[2]}" in state.runs]
+    minutes = sum(state.runs[f"{a}/{s}/{v}"].get("seconds", 0.0) for a, s, v in done) / 60
+    progress = "" if len(done) == len(keys) else f"**In progress: {len(done)} of {len(keys)} runs.** "
+    verdict = ["| variant | options | runs | no joint below 1× | ≥ 3× on every joint | "
+               "coverage in [90 %, 99 %] on every joint | lowest improvement (arm, seed, joint) |",
+               "|---|---|---|---|---|---|---|"]
+    rows = ["| variant | arm | seed | improvement per joint | held-out nMSE | ±2σ coverage | "
+            "bound RMS / error RMS (inside) | fit [s] |", "|---|---|---|---|---|---|---|---|"]
+    for variant in args.variants:
+        recs = [(a, s, state.runs.get(f"{a}/{s}/{variant}")) for a in args.arms for s in range(args.seeds)]
+        recs = [(a, s, r) for a, s, r in recs if r is not None]
+        ok = [(a, s, r) for a, s, r in recs if "error" not in r]
+        floor = sum(min(r["improvement"]) >= FLOOR for _, _, r in ok)
+        target = sum(min(r["improvement"]) >= TARGET for _, _, r in ok)
+        calibrated = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["coverage"]) for _, _, r in ok)
+        low = min(((min(r["improvement"]), a, s, int(np.argmin(r["improvement"])) + 1)
+                   for a, s, r in ok), default=None)
+        share = f" ({target / len(recs):.0%})" if recs else ""
+        options = ", ".join(f"{k} = {v}" for k, v in VARIANTS[variant].items()) or "library defaults"
+        verdict.append(f"| {variant} | {options} | {len(recs)} | {floor} of {len(recs)} | "
+                       f"{target} of {len(recs)}{share} | {calibrated} of {len(recs)} | "
+                       + (f"{low[0]:.3g}× ({low[1]}, {low[2]}, {low[3]})" if low else "—") + " |")
+        for a, s, r in recs:
+            if "error" in r:
+                rows.append(f"| {variant} | {a} | {s} | error: {r['error']} | | | | |")
+                continue
+            b = r["bound"]
+            ratio = " / ".join(f"{x / max(y, 1e-300):.2g}"
+                               for x, y in zip(b["rms"], b["error_rms"], strict=True))
+            inside = min(b["inside"])
+            rows.append(f"| {variant} | {a} | {s} | {_imp(r['improvement'])} | "
+                        + " / ".join(f"{x:.2g}" for x in r["test_nmse"]) + " | "
+                        + " / ".join(f"{x:.0%}" for x in r["coverage"]) + f" | {ratio} (≥ {inside:.0%}) | "
+                        f"{r['fit_seconds']:.0f} |")
+    command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
+               f"--variants {' '.join(args.variants)}")
+    return f"""## Arms nobody tuned for: gp-offline-unknown on the example-robot-data arms \
+(`benchmarks/bench_arms.py`)
+
+{machine_line()}; `{command}` ({minutes:.0f} min of runs). {progress}
+
+Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}` with the library's
+defaults (encoder sensing, rigid plant, training data from logs of the nominal controller; each
+seed a different real arm) and the variant's options, the same for every arm. Improvement = the
+nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
+fraction of held-out residuals inside the GPs' ±2σ. Bound: the posterior's tracking-error bound
+(docs/uncertainty.md), its RMS over the measured error's per joint, and the smallest fraction of
+samples inside it over the joints.
+
+### Targets: no joint below 1×; ≥ 3× on every joint in ≥ 90 % of the runs; coverage in [90 %, 99 %]
+
+{chr(10).join(verdict)}
+
+### Every run
+
+{chr(10).join(rows)}
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arms", nargs="+", default=list(EXAMPLE_ARMS), choices=list(EXAMPLE_ARMS))
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--m", type=int, default=100)
+    parser.add_argument("--variants", nargs="+", default=["default"], choices=list(VARIANTS))
+    parser.add_argument("--state", type=Path, default=None,
+                        help="finished-runs JSON (default benchmarks/state/arms-m<M>.json)")
+    parser.add_argument("--fresh", action="store_true", help="ignore finished runs in --state")
+    parser.add_argument("--results", type=Path, default=None, help="results file (default RESULTS.md)")
+    args = parser.parse_args()
+    state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}.json", args.fresh)
+    results = {} if args.results is None else {"path": args.results}
+    with tempfile.TemporaryDirectory() as tmp:
+        for arm in args.arms:  # arm by arm, seed by seed: the variants share the logs
+            for seed in range(args.seeds):
+                for variant in args.variants:
+                    key = f"{arm}/{seed}/{variant}"
+                    if key in state.runs:
+                        continue
+                    print(f"[bench_arms] {key}: running", file=sys.stderr, flush=True)
+                    start = time.perf_counter()
+                    try:
+                        value = run_one(arm, seed, args.m, variant, Path(tmp))
+                    except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the study goes on
+                        traceback.print_exc()
+                        value = {"error": f"{type(exc).__name__}: {exc}".splitlines()[0][:200]}
+                    value["seconds"] = time.perf_counter() - start
+                    state.put(key, value)
+                    shown = value.get("error") or np.round(value["improvement"], 2).tolist()
+                    print(f"[bench_arms] {key}: {shown} ({value['seconds']:.0f} s)", file=sys.stderr,
+                          flush=True)
+                    write_section("arms", markdown(args, state), **results)
+    write_section("arms", markdown(args, state), **results)
+    print(markdown(args, state))
+
+
+if __name__ == "__main__":
+    main()
