@@ -191,6 +191,12 @@ def _cmd_run(args) -> int:
     gain = "" if better is None else f", improvement [{', '.join(f'{b:.3g}' for b in better)}]x"
     print(f"{args.scenario}: RMS error [{rms}] rad{gain}, "
           f"{metrics['timing']['realtime_factor']:.0f}x real time -> {out}")
+    worse = [j for j, b in enumerate(better or []) if b < 1.0]
+    if worse:
+        names = ", ".join(f"{j + 1} ({better[j]:.2g}x)" for j in worse)
+        print(f"gp-ctc: warning: the GP correction made joint {names} track worse than the nominal "
+              "model alone; docs/uncertainty.md has the mechanism and the options "
+              "(--residual-basis acceleration, --gp-query desired)", file=sys.stderr)
     return EXIT_OK
 
 

@@ -178,3 +178,22 @@ def test_replay_rebuilds_the_arm_from_the_rollout(tmp_path, capsys):
     rollout.save(tmp_path / "bare.npz")
     assert main(["replay", str(tmp_path / "bare.npz")]) == 2
     assert "bare.npz: rollout meta lacks 'arm_source'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("improvement, warned", [([2.0, 0.5], "2 (0.5x)"), ([2.0, 3.0], None)])
+def test_run_warns_when_the_gp_made_a_joint_worse(improvement, warned, capsys, tmp_path, monkeypatch):
+    """A GP run whose correction tracks worse than the nominal model on some joint says which,
+    on stderr; a run that helps every joint says nothing more."""
+    import gp_ctc.scenarios
+
+    def fake_run(name, config, out, progress):
+        return {"tracking": {"rms_error": [1e-3, 1e-3]}, "improvement": improvement,
+                "timing": {"realtime_factor": 5.0}}
+
+    monkeypatch.setattr(gp_ctc.scenarios, "run_scenario", fake_run)
+    assert main(["run", "gp-offline-unknown", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    if warned:
+        assert f"warning: the GP correction made joint {warned} track worse" in err
+    else:
+        assert "warning" not in err
