@@ -16,7 +16,7 @@ LAYERS = [
     {"arms"},
     {"sim"},
     {"report"},
-    {"scenarios"},
+    {"scenarios", "run_config"},
     {"learning"},
     {"reproduce", "cli"},
 ]
