@@ -193,6 +193,22 @@ def _any_arm_targets(sections: dict[str, str], link: str) -> str:
             + _source(sections, ["any_arm", "any_arm_rigid_body"], link))
 
 
+def _plant(sections: dict[str, str], link: str) -> str:
+    """The plant-effects study's targets per arm, and MuJoCo beside Pinocchio (``plant``)."""
+    tables = _tables(sections, "plant")
+    summary = next(t for t in tables if t.header[0] == "arm" and t.header[1].startswith("runs: (d)"))
+    agree = next(t for t in tables if t.header[1].startswith("fl-mismatch max"))
+    header = ["arm", "(d) ≥ 3× on every joint", "(d) beats (b) and (c) on its worst joint",
+              "lowest (d)", "lowest (b) / (c) / (a)",
+              "fl-mismatch on MuJoCo: largest relative RMS difference"]
+    rows = []
+    for r in summary.rows:
+        arm = r[0]
+        mj = next((o[1] for o in agree.rows if o[0] == arm), "–")
+        rows.append([arm, r[1], r[2], r[3], r[4], mj])
+    return _markdown(header, rows) + "\n\n" + _source(sections, ["plant"], link)
+
+
 def _speed(sections: dict[str, str], link: str) -> str:
     """Control loop and sparse GP timings against their targets (``control``, ``gp_control``, ``gp``)."""
     control = _tables(sections, "control")[0]
@@ -256,6 +272,7 @@ BLOCKS: dict[str, Callable[[dict[str, str], str], str]] = {
     "table:learning-targets": _learning_targets,
     "table:any-arm": _any_arm,
     "table:any-arm-targets": _any_arm_targets,
+    "table:plant": _plant,
     "table:speed": _speed,
     "table:choices": _choices,
     "table:replay": _replay,
