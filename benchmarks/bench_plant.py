@@ -211,6 +211,8 @@ def _attempt(state: State, key: str, fn, *args) -> None:
     state.put(key, value)
     if "error" in value:
         shown = value["error"]
+    elif "residual" in value:
+        shown = f"energy-balance residual {value['residual']:.1e}"
     elif "a" in value:
         shown = (f"(a) {np.round(value['a']['improvement'], 2).tolist()}, "
                  f"(c) {np.round(value['c']['improvement'], 2).tolist()}")
@@ -219,10 +221,35 @@ def _attempt(state: State, key: str, fn, *args) -> None:
     print(f"[bench_plant] {key}: {shown} ({value['seconds']:.0f} s)", file=sys.stderr, flush=True)
 
 
+def energy_balance(robot: str, work: Path) -> dict:
+    """The full-effects Pinocchio plant's energy balance over the reference run (5 s, the
+    nominal controller, automatic sub-steps): ΔE (kinetic with the rotors, + potential) against
+    ∫τ·q̇ dt − ∫τ_f·q̇ dt, the residual relative to |W_applied| + |W_friction|."""
+    from gp_ctc.arms.pairs import reference_trajectory
+    from gp_ctc.sim.control import ComputedTorque
+    from gp_ctc.sim.effects import full_effects
+    from gp_ctc.sim.plant import EffectsPlant
+    from gp_ctc.sim.simulation import simulate
+
+    pair = load_arm_pair(robot, work_dir=work)
+    plant = EffectsPlant(pair.real, full_effects(robot), track_work=True)
+    start = time.perf_counter()
+    rollout = simulate(plant, ComputedTorque(pair.nominal), reference_trajectory(pair.nominal))
+    seconds = time.perf_counter() - start
+    delta = sum(plant.energy()) - sum(plant.energy(rollout.q[0], rollout.dq[0]))
+    exchanged = abs(plant.work_applied) + abs(plant.work_friction)
+    return {"delta_e": delta, "work_applied": plant.work_applied, "work_friction": plant.work_friction,
+            "residual": abs(delta - plant.work_applied + plant.work_friction) / exchanged,
+            "substeps": plant.settings["substeps"], "realtime_factor": float(rollout.t[-1]) / seconds}
+
+
 def study(args, state: State, work: Path, flush) -> None:
     """Seed by seed (every arm at seed 0, then MuJoCo beside Pinocchio, then seed 1, ...), so
-    that an interrupted study has whole seeds."""
+    that an interrupted study has whole seeds; the energy balances first (seconds)."""
     arms = list(args.arms) + ([TWO_R] if args.two_r else [])
+    for robot in arms:
+        _attempt(state, f"energy/{robot}", energy_balance, robot, work)
+        flush()
     for seed in range(args.seed_from, args.seeds):
         for robot in arms:
             for prior, tag in (("zero", "b"), ("rigid_body+friction", "d")):
@@ -381,12 +408,25 @@ def markdown(args, state: State, started: str, load_before: str) -> str:
                     if ok(gpp) and ok(gpm) else "—")
             agree.append(f"| {robot} | {dev} | {r_fl}, {r_gp} |")
 
+    energy = ["| arm | ΔE [J] | W_applied [J] | W_friction [J] | residual | sub-steps | "
+              "real-time factor |", "|---|---|---|---|---|---|---|"]
+    for robot in arms:
+        rec = state.get(f"energy/{robot}")
+        total += 1
+        done += rec is not None
+        if rec is None or "error" in rec:
+            energy.append(f"| {robot} | {_rec_cell(rec, str)} | | | | | |")
+            continue
+        energy.append(f"| {robot} | {rec['delta_e']:.4g} | {rec['work_applied']:.4g} | "
+                      f"{rec['work_friction']:.4g} | {rec['residual']:.1e} | {rec['substeps']} | "
+                      f"{rec['realtime_factor']:.1f}× |")
     command = f"bench_plant.py --seeds {args.seeds} --arms {' '.join(args.arms)} --m {args.m}"
     command += " --quick" if args.quick else ""
     command += "" if args.two_r else " --no-2r"
     command += "" if args.mujoco else " --no-mujoco"
     progress = "" if done == total else f"**In progress: {done} of {total} runs finished.** "
     shown = [f"{robot}/{seed}/{tag}" for robot in arms for seed in seeds for tag in ("b", "d", "ac")]
+    shown += [f"energy/{robot}" for robot in arms]
     if args.mujoco:
         shown += [f"mujoco/{robot}/{kind}" for robot in args.arms
                   for kind in ("fl/pinocchio", "fl/mujoco", "gp/mujoco")]
@@ -445,6 +485,13 @@ their friction models do. Real-time factors: loaded machine, as above.
 {chr(10).join(mj)}
 
 {chr(10).join(agree)}
+
+### Energy balance of the full-effects plant (reference run, 5 s, the nominal controller)
+
+ΔE (kinetic with the rotors, + potential) against ∫τ·q̇ dt − ∫τ_f·q̇ dt by the plant's own RK4
+quadrature; residual = |ΔE − W_applied + W_friction| / (|W_applied| + |W_friction|).
+
+{chr(10).join(energy)}
 """
     return text
 

@@ -194,18 +194,22 @@ def _any_arm_targets(sections: dict[str, str], link: str) -> str:
 
 
 def _plant(sections: dict[str, str], link: str) -> str:
-    """The plant-effects study's targets per arm, and MuJoCo beside Pinocchio (``plant``)."""
+    """The plant-effects study's targets per arm, MuJoCo beside Pinocchio and the energy balance
+    (section ``plant``)."""
     tables = _tables(sections, "plant")
     summary = next(t for t in tables if t.header[0] == "arm" and t.header[1].startswith("runs: (d)"))
     agree = next(t for t in tables if t.header[1].startswith("fl-mismatch max"))
+    energy = next(t for t in tables if t.heading.startswith("Energy balance"))
     header = ["arm", "(d) ≥ 3× on every joint", "(d) beats (b) and (c) on its worst joint",
               "lowest (d)", "lowest (b) / (c) / (a)",
-              "fl-mismatch on MuJoCo: largest relative RMS difference"]
+              "fl-mismatch on MuJoCo: largest relative RMS difference",
+              "real-time factor MuJoCo / Pinocchio (fl-mismatch, GP loop)", "energy-balance residual"]
     rows = []
     for r in summary.rows:
         arm = r[0]
-        mj = next((o[1] for o in agree.rows if o[0] == arm), "–")
-        rows.append([arm, r[1], r[2], r[3], r[4], mj])
+        mj = next((o for o in agree.rows if o[0] == arm), None)
+        rows.append([arm, r[1], r[2], r[3], r[4], mj[1] if mj else "–", mj[2] if mj else "–",
+                     energy.cell(arm, "residual")])
     return _markdown(header, rows) + "\n\n" + _source(sections, ["plant"], link)
 
 
