@@ -30,8 +30,6 @@ class AccelerationBasis:
         model: The controller's (nominal) model, whose M̂(q) the loop inverts.
     """
 
-    name = "acceleration"
-
     def __init__(self, model: RobotModel) -> None:
         if model is None:
             raise InputError("the acceleration basis needs the nominal arm (its mass matrix)")
@@ -46,8 +44,10 @@ class AccelerationBasis:
         q, y = np.asarray(q, dtype=np.float64), np.asarray(y, dtype=np.float64)
         if q.shape != y.shape or q.ndim != 2 or q.shape[1] != self.model.nv:
             raise InputError(f"q and y must both be (n, {self.model.nv}), got {q.shape} and {y.shape}")
-        return np.stack([np.linalg.solve(self._mass(qk), yk) for qk, yk in zip(q, y, strict=True)]) \
-            if len(q) else np.empty_like(y)
+        out = np.empty_like(y)
+        for k, (qk, yk) in enumerate(zip(q, y, strict=True)):
+            out[k] = np.linalg.solve(self._mass(qk), yk)
+        return out
 
     def target_one(self, q: np.ndarray, y: np.ndarray) -> np.ndarray:
         """z = M̂(q)⁻¹ y [rad/s²], (nv,), for one sample."""
