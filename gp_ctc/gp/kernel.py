@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .compiled import rbf_column
+
 __all__ = ["rbf", "rbf_grad_contract", "rbf_grad_log", "rbf_point"]
 
 
@@ -92,7 +94,13 @@ def rbf_grad_contract(
 def rbf_point(x: np.ndarray, X: np.ndarray, lengthscales: np.ndarray, signal_var: float) -> np.ndarray:
     """Kernel between one input ``x`` (d,) and the rows of ``X`` (m, d), shape (m,).
 
-    Direct differences (no expansion), cheap for small m: used by the single-point paths.
+    Direct differences (no expansion), one compiled call
+    (:func:`~gp_ctc.gp.compiled.rbf_column`): used by the single-point paths.
     """
-    diff = (X - x) / lengthscales
-    return signal_var * np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
+    X = np.asarray(X, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    if X.ndim != 2 or x.shape != (X.shape[1],) or np.shape(lengthscales) != x.shape:
+        raise ValueError(f"rbf_point: x {x.shape}, X {X.shape}, lengthscales {np.shape(lengthscales)}")
+    out = np.empty(X.shape[0])
+    rbf_column(x, X, 1.0 / np.asarray(lengthscales, dtype=np.float64), float(signal_var), out)
+    return out

@@ -8,13 +8,12 @@ import numpy as np
 from scipy.linalg import blas, lapack
 
 from ..errors import NumericalError
+from .compiled import trsv_lower, trsv_lower_t
 
 __all__ = [
     "CholeskyError",
     "chol_append",
     "chol_delete",
-    "chol_lowrank",
-    "lowrank_factor",
     "chol_rank1",
     "safe_cholesky",
     "solve_lower",
@@ -31,6 +30,8 @@ def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Solve ``L X = B`` for lower-triangular ``L`` (m, m); ``B`` is (m,) or (m, k)."""
     if L.shape[0] == 0:
         return np.zeros_like(B, dtype=float)
+    if B.ndim == 1:
+        return _trsv(trsv_lower, L, B)
     if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
         # X^T L^T = B^T with B^T Fortran-ordered: no transposing copies of the big operand
         return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=1).T
@@ -41,9 +42,22 @@ def solve_lower_t(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Solve ``L^T X = B`` for lower-triangular ``L`` (m, m); ``B`` is (m,) or (m, k)."""
     if L.shape[0] == 0:
         return np.zeros_like(B, dtype=float)
+    if B.ndim == 1:
+        return _trsv(trsv_lower_t, L, B)
     if B.ndim == 2 and B.flags.c_contiguous and B.shape[1] > 64:
         return blas.dtrsm(1.0, L, B.T, side=1, lower=1, trans_a=0).T
     return _trtrs(L, B, trans=1)
+
+
+def _trsv(solve, L: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """One right-hand side: the compiled substitution (one call; LAPACK's wrapper costs more
+    than the arithmetic at the online sizes)."""
+    if b.shape[0] != L.shape[0]:
+        raise ValueError(f"right-hand side of shape {b.shape} for a factor of shape {L.shape}")
+    out = np.empty(L.shape[0])
+    if not solve(L, b, out):
+        raise CholeskyError("triangular solve failed (a zero on the diagonal)")
+    return out
 
 
 def _trtrs(L: np.ndarray, B: np.ndarray, trans: int) -> np.ndarray:
@@ -195,50 +209,6 @@ def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
     T *= mask[:m, :m]
     T.flat[:: m + 1] = d
     return L @ T
-
-
-def chol_lowrank(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
-    """Factor of ``L L^T + Z diag(signs) Z^T`` (a few up- and downdates at once).
-
-    ``L @ lowrank_factor(L, Z, signs)``: one triangular solve with r right-hand sides, one
-    m x m LAPACK Cholesky and one matrix product. For the online window's add-and-evict
-    (r = 2) this is half the time of two :func:`chol_rank1` calls at m = 50 and agrees with
-    them to rounding.
-
-    Args:
-        L: Lower factor, shape (m, m).
-        Z: Columns of the modification, shape (m, r).
-        signs: +1.0 (update) or -1.0 (downdate) per column, shape (r,).
-
-    Returns:
-        Lower factor of the modified matrix, shape (m, m).
-
-    Raises:
-        CholeskyError: If the modified matrix is not (numerically) positive definite, or not
-            finite.
-    """
-    if L.shape[0] == 0:
-        return L.copy()
-    return L @ lowrank_factor(L, Z, signs)
-
-
-def lowrank_factor(L: np.ndarray, Z: np.ndarray, signs: np.ndarray) -> np.ndarray:
-    """The factor ``C = chol(I + G diag(signs) G^T)``, ``G = L^-1 Z``, for which ``L @ C`` is
-    the factor of ``L L^T + Z diag(signs) Z^T`` (:func:`chol_lowrank` in two parts, so that a
-    control loop can do them in two steps). Shapes as :func:`chol_lowrank`'s, m >= 1.
-
-    Raises:
-        CholeskyError: If the modified matrix is not (numerically) positive definite, or not
-            finite.
-    """
-    m = L.shape[0]
-    G = solve_lower(L, Z)
-    C = (G * signs) @ G.T
-    C.reshape(-1)[:: m + 1] += 1.0
-    Lc, info = lapack.dpotrf(C.T, lower=1, clean=1)  # the Fortran-ordered view: no copy
-    if info != 0 or not np.isfinite(Lc[-1, -1]):  # a NaN reaches the last pivot
-        raise CholeskyError("low-rank downdate makes the matrix indefinite")
-    return Lc
 
 
 def chol_delete(L: np.ndarray, i: int) -> np.ndarray:

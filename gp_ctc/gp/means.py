@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from .compiled import stack_write, stacked_means
 from .predictor import _FAR
 
 __all__ = ["MeanStack"]
@@ -18,11 +18,11 @@ class MeanStack:
 
     The active inputs of every posterior, divided by ``sqrt(2)`` times its lengthscales, are
     stacked into one (p, M, d) array (M the largest active set, smaller ones padded with
-    far-away points of weight zero), and the weights ``signal_var * alpha`` into (p, M, 1):
-    the p means are six NumPy operations, whatever p (the sum of squares with ``einsum``: at
-    (6, 100, 24) a third of the time of ``square`` then ``sum``). A posterior that
-    changes (an online update of one output) is written back with :meth:`refresh`, O(m d),
-    instead of rebuilding the stack.
+    far-away points of weight zero), and the weights ``signal_var * alpha`` into (p, M): the
+    p means are one compiled call (:func:`~gp_ctc.gp.compiled.stacked_means`; 4.6 µs against
+    26 µs for the six NumPy operations it replaced, at (2, 50, 6) on this machine). A
+    posterior that changes (an online update of one output) is written back with
+    :meth:`refresh`, O(m d), instead of rebuilding the stack.
 
     Args:
         terms: Per posterior ``(Xa (m, d), lengthscales (d,), signal_var, alpha (m,))``
@@ -33,17 +33,17 @@ class MeanStack:
         terms = list(terms)
         self.p, self.d = len(terms), terms[0][0].shape[1]
         self._alloc(max(1, max(len(t[3]) for t in terms)))
-        self._scale = np.ones((self.p, 1, self.d))  # 1 / (sqrt(2) lengthscales)
+        self._scale = np.ones((self.p, self.d))  # 1 / (sqrt(2) lengthscales)
         for j, t in enumerate(terms):
             self.refresh(j, *t)
 
     def _alloc(self, M: int) -> None:
         """Buffers for M points per posterior (the present contents kept)."""
-        Z, W = np.full((self.p, M, self.d), _FAR), np.zeros((self.p, M, 1))
+        Z, W = np.full((self.p, M, self.d), _FAR), np.zeros((self.p, M))
         if hasattr(self, "_Z"):
             old = self._Z.shape[1]
             Z[:, :old], W[:, :old] = self._Z, self._W
-        self._Z, self._W, self._buf = Z, W, np.empty((self.p, M, self.d))
+        self._Z, self._W = Z, W
 
     def refresh(self, j: int, Xa: np.ndarray, lengthscales: np.ndarray, signal_var: float,
                 alpha: np.ndarray) -> None:
@@ -51,21 +51,12 @@ class MeanStack:
         m = len(alpha)
         if m > self._Z.shape[1]:
             self._alloc(max(m, 2 * self._Z.shape[1]))
-        scale = _HALF_SQRT / lengthscales
-        self._scale[j, 0] = scale
-        self._Z[j, :m] = Xa * scale
-        self._Z[j, m:] = _FAR
-        self._W[j, :m, 0] = signal_var * alpha
-        self._W[j, m:] = 0.0
+        stack_write(self._Z, self._W, self._scale, j, Xa, 1.0 / lengthscales, alpha,
+                    float(signal_var), _FAR)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Means, shape (p,), at ``x`` of shape (d,) (unchecked)."""
-        buf = self._buf
-        np.subtract(self._Z, x * self._scale, out=buf)
-        e = np.einsum("pij,pij->pi", buf, buf)  # half the squared scaled distances, (p, M)
-        np.negative(e, out=e)
-        np.exp(e, out=e)
-        return np.matmul(e[:, None, :], self._W)[:, 0, 0]
+        out = np.empty(self.p)
+        stacked_means(self._Z, self._W, self._scale, x, out)
+        return out
 
-
-_HALF_SQRT = math.sqrt(0.5)

@@ -3,22 +3,15 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 from collections.abc import Generator
 from typing import NamedTuple
 
 import numpy as np
 
+from .compiled import window_entry
 from .kernel import rbf_point
-from .linalg import (
-    CholeskyError,
-    chol_append,
-    chol_delete,
-    lowrank_factor,
-    solve_lower,
-    solve_lower_t,
-)
+from .linalg import CholeskyError, chol_append, chol_delete, solve_lower, solve_lower_t
 from .online_state import OnlineState, drain, refactor, refactor_work, refresh_alpha
 from .options import MIN_COND_VAR
 from .selection import deletion_scores
@@ -26,44 +19,10 @@ from .selection import deletion_scores
 __all__ = [
     "Pushed",
     "active_deletion_scores",
-    "online_add_work",
+    "online_add",
     "online_finish_work",
     "online_step",
 ]
-
-
-_SLIDE = np.array([1.0, -1.0])  # the new point in, the oldest out
-_ENTER = np.array([1.0])  # the new point in, the window not yet full
-
-
-def _slide_work(st: OnlineState, x: np.ndarray, y: float,
-                k: np.ndarray) -> Generator[None, None, None]:
-    """The point ``(x, y)`` with kernel column ``k = k_I(x)`` enters the window; when the window
-    is full the oldest point leaves it in the same step: one rank-two modification of ``L_M``
-    (:func:`~gp_ctc.gp.linalg.chol_lowrank`, rank one while the window fills) and of ``b``.
-    Two stages: the modification's small factor (the state unchanged), then its application.
-    A modification that fails (the downdate lost its digits) rebuilds the factors."""
-    slot, m = st.head, len(k)
-    full = st.count == len(st.yw)
-    factor = None
-    if m:
-        Z = np.empty((m, 2 if full else 1))
-        Z[:, 0] = k
-        if full:
-            Z[:, 1] = st.Kbuf[:m, slot]
-        with contextlib.suppress(CholeskyError):  # M + v v^T - v_old v_old^T, v = L^-1 k
-            factor = lowrank_factor(st.LM, solve_lower(st.L, Z), _SLIDE if full else _ENTER)
-    yield
-    if m:
-        st.b = st.b + k * y - (st.Kbuf[:m, slot] * st.yw[slot] if full else 0.0)
-        if factor is not None:
-            st.LM = st.LM @ factor
-        st.Kbuf[:m, slot] = k
-    st.Xw[slot], st.yw[slot], st.valid[slot] = x, y, True
-    st.head = (slot + 1) % len(st.yw)
-    st.count = min(st.count + 1, len(st.yw))
-    if m and factor is None:
-        refactor(st)
 
 
 def _insert_work(
@@ -143,17 +102,32 @@ class Pushed(NamedTuple):
     k: np.ndarray  # (m,) k_I(x) under the active set before the point came
     err: float  # |y - mu(x)| under the model before the point came
     idx: int  # global index of the point
+    l_row: np.ndarray | None  # L^-1 k with the factor below (None: to be computed)
+    L: np.ndarray  # the state's L when l_row was computed (factors are replaced, never changed)
 
 
-def online_add_work(st: OnlineState, x: np.ndarray, y: float,
-                    idx: int) -> Generator[None, None, Pushed]:
-    """First part of :func:`online_step`, in two stages: the point's prediction error under the
-    current model, and its entry into the window (:func:`_slide_work`). ``alpha`` is left stale
-    until :func:`online_finish_work` (which recomputes it)."""
-    k = rbf_point(x, st.Xa, st.lengthscales, st.signal_var)
-    err = abs(y - float(k @ st.alpha)) if len(k) else np.inf
-    yield from _slide_work(st, x, y, k)
-    return Pushed(x, y, k, err, idx)
+def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
+    """First part of :func:`online_step`: the point's prediction error under the current model
+    and its entry into the window, where the oldest point leaves it once the window is full.
+    ``M`` gains ``v vᵀ`` and loses ``v_old v_oldᵀ`` (``v = L⁻¹ k``, ``k = k_I(x)``): a
+    rank-one update then downdate of ``L_M``, O(m²) each, and ``b`` changes likewise, all in
+    one compiled call (:func:`~gp_ctc.gp.compiled.window_entry`). A downdate that fails (it
+    lost its digits) rebuilds the factors. ``alpha`` is left stale until
+    :func:`online_finish_work` (which recomputes it)."""
+    slot, m = st.head, len(st.ya)
+    k, v = np.empty(m), np.empty(m)
+    LM, b = np.empty((m, m)), np.empty(m)
+    err, ok = window_entry(x, float(y), st.Xa, 1.0 / st.lengthscales, st.signal_var, st.alpha,
+                           st.L, st.LM, st.b, st.Kbuf, st.Xw, st.yw, st.valid, slot,
+                           st.count == len(st.yw), k, v, LM, b)
+    st.head = (slot + 1) % len(st.yw)
+    st.count = min(st.count + 1, len(st.yw))
+    st.b = b
+    if ok:
+        st.LM = LM
+    else:
+        refactor(st)
+    return Pushed(x, y, k, err, idx, v if m and ok else None, st.L)
 
 
 def online_finish_work(
@@ -165,16 +139,18 @@ def online_finish_work(
     novelty: float = 0.0,
     chunk: int | None = None,
 ) -> Generator[None, None, bool]:
-    """Second part of :func:`online_step` (after :func:`online_add_work`), in stages: a generator
+    """Second part of :func:`online_step` (after :func:`online_add`), in stages: a generator
     returning whether the point was inserted into the active set (a deletion follows above
     ``budget``):
     the decision; the insertion, if any, in two stages of its own; the deletion above
     ``budget``, if any, in two more (an insertion that needs a refactorisation does it in stages
     of ``chunk`` window points). Between stages the state is a consistent model."""
-    x, y, k, err, idx = pushed
+    x, y, k, err, idx, l_row, L = pushed
     inserted = False
-    l_row = solve_lower(st.L, k) if novelty > 0.0 and len(k) else None
-    novel = l_row is not None and _conditional_var(st, l_row) > novelty * st.signal_var
+    if l_row is None or L is not st.L:
+        l_row = solve_lower(st.L, k) if len(k) else None
+    novel = novelty > 0.0 and l_row is not None and (
+        _conditional_var(st, l_row) > novelty * st.signal_var)
     if novel or err > threshold * math.sqrt(st.noise_var):
         l_row = solve_lower(st.L, k) if l_row is None else l_row
         refresh_alpha(st)  # a consistent model until the insertion's stages
@@ -198,7 +174,7 @@ def online_step(
     min_cond_var: float = MIN_COND_VAR,
     novelty: float = 0.0,
 ) -> bool:
-    """One online update (:func:`online_add_work`, then :func:`online_finish_work`); returns
+    """One online update (:func:`online_add`, then :func:`online_finish_work`); returns
     whether ``x`` became active.
 
     The point enters the window; it is inserted when the set is empty or
@@ -222,7 +198,7 @@ def online_step(
     Returns:
         True if the point was inserted.
     """
-    pushed = drain(online_add_work(st, x, y, idx))
+    pushed = online_add(st, x, y, idx)
     return drain(online_finish_work(st, pushed, budget, threshold, min_cond_var, novelty))
 
 

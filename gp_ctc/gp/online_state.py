@@ -8,8 +8,9 @@ from typing import TypeVar
 
 import numpy as np
 
+from .compiled import solve_factored
 from .kernel import rbf
-from .linalg import safe_cholesky, solve_lower, solve_lower_t
+from .linalg import CholeskyError, safe_cholesky, solve_lower
 from .posterior import Posterior
 
 T = TypeVar("T")
@@ -39,9 +40,8 @@ class OnlineState:
     maintained without refactorising:
 
     * a new window point is a rank-one update of ``L_M`` (with ``v = L^-1 k``); once the
-      window is full, the new point in and the oldest out are one rank-two modification
-      (:func:`~gp_ctc.gp.linalg.chol_lowrank`): triangular solves with two right-hand sides,
-      one m x m Cholesky and one m x m matrix product;
+      window is full, the oldest point's leaving is a rank-one downdate: O(m^2) each, in one
+      compiled call (:func:`~gp_ctc.gp.compiled.window_entry`);
     * inserting an active point appends a row/column to ``L`` and ``L_M``, O(w m), the new
       row of ``V`` formed from ``K_uf`` without V itself;
     * deleting an active point removes a row/column of ``L`` (a rank-one update of its
@@ -201,9 +201,10 @@ def refresh_alpha(st: OnlineState) -> None:
 
 def _solve_A(L: np.ndarray, LM: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``A^-1 b = L^-T M^-1 L^-1 b`` from the factors ``L`` and ``L_M`` of ``A = L M L^T``."""
-    if len(b) == 0:
-        return np.zeros(0)
-    return solve_lower_t(L, solve_lower_t(LM, solve_lower(LM, solve_lower(L, b))))
+    out = np.empty(len(b))
+    if len(b) and not solve_factored(L, LM, b, out):
+        raise CholeskyError("triangular solve failed (a zero on the diagonal)")
+    return out
 
 
 def state_posterior(st: OnlineState) -> Posterior:

@@ -14,18 +14,17 @@ from . import hyper
 from ._checks import check_point
 from .background import ReoptimizeJob, ReoptimizeStats
 from .fitting import search_bounds
-from .online import online_add_work, online_finish_work
+from .online import online_add, online_finish_work
 from .online_state import empty_state, refactor, refactor_work, state_from_data
 
 __all__ = ["REFACTOR_CHUNK", "UPDATE_STAGES", "OnlineUpdates"]
 
-UPDATE_STAGES = 2
+UPDATE_STAGES = 1
 """Stages of an ordinary :meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>`: the point's
-prediction error with the small factor of the window's rank-two modification (the new point in,
-the oldest out); the modification's application with the active-set decision (each ~40 µs at 50
-active points alone, 60-100 µs inside the 2R's control loop). An insertion, a deletion, a
-re-optimisation's submission and each :data:`REFACTOR_CHUNK` window points of a
-refactorisation add one or two each."""
+prediction error, its entry into the window (the oldest point out) and the active-set decision,
+in one (:func:`~gp_ctc.gp.online.online_add`, one compiled call for the O(m²) factor work). An
+insertion, a deletion, a re-optimisation's submission and each :data:`REFACTOR_CHUNK` window
+points of a refactorisation add one or two each."""
 
 REFACTOR_CHUNK = 50
 """Window points per stage of a staged refactorisation (the kernel block and its triangular
@@ -108,12 +107,12 @@ class OnlineUpdates:
                      staged: bool) -> Generator[None, None, bool]:
         """The stages of one update; returns whether the point was inserted."""
         st, opts = self._online, self.online
-        pushed = yield from online_add_work(st, x, y, idx)
+        pushed = online_add(st, x, y, idx)
         budget = opts.window if self.n_active is None else self.n_active
         inserted = yield from online_finish_work(st, pushed, budget, opts.insert_threshold,
                                                  opts.min_cond_var, opts.novelty_threshold,
                                                  REFACTOR_CHUNK if staged else None)
-        rebuilt = yield from self._reoptimize_work(staged)
+        rebuilt = (yield from self._reoptimize_work(staged)) if self._reoptimize_due() else False
         if not rebuilt and self._scheduled(opts.refactor_every):
             yield from self._refactor_work(None, staged)
         return inserted
@@ -144,6 +143,12 @@ class OnlineUpdates:
             self.params_ = hyper.default_params(self.d_)
             self._auto_params = True
         self._online = empty_state(self.d_, self.params_, window)
+
+    def _reoptimize_due(self) -> bool:
+        """Whether :meth:`_reoptimize_work` has anything to do on this update (a cheap test that
+        spares the ordinary update its generators)."""
+        return (self._reopt.pending or self._auto_params
+                or (self.optimize and self._scheduled(self.online.reoptimize_every)))
 
     def _reoptimize_work(self, staged: bool) -> Generator[None, None, bool]:
         """Apply a finished re-optimisation, initialise (auto mode) or re-optimise when due;

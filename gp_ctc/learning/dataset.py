@@ -9,12 +9,14 @@ import numpy as np
 
 from ..arms.robot import RobotModel
 from ..errors import InputError
+from ..gp.compiled import periodic_features
 from ..sim.effects import PlantEffects
 from ..trajectory import Trajectory, random_trajectories
 
 __all__ = [
     "DEFAULT_RELATIVE_NOISE",
     "FEATURE_MAPS",
+    "POINT_MAPS",
     "ResidualData",
     "features",
     "residual_dataset",
@@ -39,6 +41,18 @@ def _periodic(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
 
 
 FEATURE_MAPS = {"raw": _raw, "periodic": _periodic}
+
+
+def _periodic_point(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """``_periodic`` of one state (each (nv,)) in one compiled call: the control step's."""
+    out = np.empty(4 * len(q))
+    periodic_features(np.asarray(q, dtype=np.float64), np.asarray(dq, dtype=np.float64),
+                      np.asarray(ddq, dtype=np.float64), out)
+    return out
+
+
+POINT_MAPS = {"raw": _raw, "periodic": _periodic_point}
+"""The feature maps of one state (q, q̇, q̈ each (nv,)): the control step's path."""
 
 
 def features(kind: str, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..files import write_text_atomic
 from ..gp import FitOptions, MultiOutputSparseGP, OnlineOptions, SparseGP
 from .basis import BASES, AccelerationBasis
-from .dataset import FEATURE_MAPS, ResidualData, features
+from .dataset import FEATURE_MAPS, POINT_MAPS, ResidualData, features
 from .rigid_body_mean import RigidBodyMean
 
 __all__ = ["GPResidual"]
@@ -92,7 +92,7 @@ class GPResidual:
             for j in range(self.nv)
         ])
         self.fit_seconds = 0.0
-        self._map = FEATURE_MAPS[feature]  # one-point feature map of the control step
+        self._map = POINT_MAPS[feature]  # one-point feature map of the control step
         self.offset = np.zeros(self.nv)  # per-joint mean of the fitted targets [N m]
         self._has_data = False
 
@@ -156,7 +156,8 @@ class GPResidual:
             return int(self.model.update(x, y).sum())
         joints = range(self.nv) if joints is None else joints
         inserted = sum(int(self.model.update_output(j, x, y[j], finish)) for j in joints)
-        self._has_data = self._has_data or all(gp.d_ is not None for gp in self.gps)
+        if not self._has_data:
+            self._has_data = all(gp.d_ is not None for gp in self.gps)
         return inserted
 
     def finish_update(self, joints: Sequence[int] | None = None, stages: int | None = None) -> int:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gp_ctc.errors import NumericalError
-from gp_ctc.gp.linalg import CholeskyError, chol_append, chol_delete, chol_lowrank, chol_rank1, safe_cholesky
+from gp_ctc.gp.linalg import CholeskyError, chol_append, chol_delete, chol_rank1, safe_cholesky
 
 __all__: list[str] = []
 
@@ -97,27 +97,3 @@ def test_safe_cholesky_failure_names_the_matrix():
         safe_cholesky(-1e3 * np.eye(3), what="M = V V.T")
 
 
-@pytest.mark.parametrize("m", [1, 2, 8, 50])
-def test_low_rank_modification_equals_numpy_cholesky_and_two_rank_one_steps(m):
-    """chol_lowrank(L, [z, w], [+1, -1]) is the factor of A + z z^T - w w^T: numpy's, and that
-    of a rank-one update followed by a rank-one downdate, to rounding; lower triangular with a
-    positive diagonal."""
-    A = _spd(m, m + 10)
-    L = np.linalg.cholesky(A)
-    rng = np.random.default_rng(m)
-    z = rng.normal(size=m)
-    w = 0.5 * L[:, 0] * rng.uniform(0.5, 1.0)
-    F = chol_lowrank(L, np.column_stack([z, w]), np.array([1.0, -1.0]))
-    want = np.linalg.cholesky(A + np.outer(z, z) - np.outer(w, w))
-    np.testing.assert_allclose(F, want, rtol=1e-9, atol=1e-11)
-    np.testing.assert_allclose(F, chol_rank1(chol_rank1(L, z, 1.0), w, -1.0), rtol=1e-9, atol=1e-11)
-    assert not np.triu(F, 1).any() and np.all(np.diag(F) > 0)
-    assert chol_lowrank(np.zeros((0, 0)), np.zeros((0, 2)), np.ones(2)).shape == (0, 0)
-
-
-def test_indefinite_low_rank_downdate_is_a_cholesky_error():
-    A = _spd(8)
-    L = np.linalg.cholesky(A)
-    z = np.random.default_rng(1).normal(size=(8, 1))
-    with pytest.raises(CholeskyError):
-        chol_lowrank(L, 100 * z, np.array([-1.0]))

@@ -1,0 +1,212 @@
+"""Compiled kernels (Numba) for the control step's small dense work: triangular solves with one
+right-hand side, rank-one Cholesky up- and downdates in O(m²), the RBF kernel column of one
+input, and the means of stacked posteriors.
+
+At the control loop's sizes (m ≈ 50) each NumPy or LAPACK call costs a few microseconds of
+wrapper around well under a microsecond of arithmetic, and an update was ~30 of them
+(docs/gp-notes.md, "the step time"). Each function here is one call. They are compiled when this
+module is imported (explicit signatures, cached on disk by Numba), so no control step ever pays
+for a compilation. Arrays may have any memory layout; nothing here allocates.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+__all__ = [
+    "chol_rank1_inplace",
+    "periodic_features",
+    "rbf_column",
+    "solve_factored",
+    "stack_write",
+    "stacked_means",
+    "trsv_lower",
+    "trsv_lower_t",
+    "window_entry",
+]
+
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+@numba.njit("boolean(f8[:, :], f8[:], f8[:])", **_JIT)
+def trsv_lower(L, b, out):  # pragma: no cover - compiled
+    """Solve ``L x = b`` (lower ``L`` (m, m), ``b`` (m,)) into ``out`` (m,), which may be ``b``.
+    Returns False (``out`` undefined) if a diagonal element is zero."""
+    m = L.shape[0]
+    for i in range(m):
+        s = b[i]
+        for j in range(i):
+            s -= L[i, j] * out[j]
+        if L[i, i] == 0.0:
+            return False
+        out[i] = s / L[i, i]
+    return True
+
+
+@numba.njit("boolean(f8[:, :], f8[:], f8[:])", **_JIT)
+def trsv_lower_t(L, b, out):  # pragma: no cover - compiled
+    """Solve ``Lᵀ x = b`` (lower ``L`` (m, m), ``b`` (m,)) into ``out`` (m,), which may be
+    ``b``. Returns False (``out`` undefined) if a diagonal element is zero."""
+    m = L.shape[0]
+    for i in range(m - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, m):
+            s -= L[j, i] * out[j]
+        if L[i, i] == 0.0:
+            return False
+        out[i] = s / L[i, i]
+    return True
+
+
+@numba.njit("boolean(f8[:, :], f8[:, :], f8[:], f8[:])", **_JIT)
+def solve_factored(L, LM, b, out):  # pragma: no cover - compiled
+    """``out = A⁻¹ b = L⁻ᵀ M⁻¹ L⁻¹ b`` for ``A = L M Lᵀ``, ``M = L_M L_Mᵀ`` (lower factors
+    ``L``, ``LM`` (m, m); ``b``, ``out`` (m,)): four substitutions. Returns False on a zero
+    pivot."""
+    return (trsv_lower(L, b, out) and trsv_lower(LM, out, out) and trsv_lower_t(LM, out, out)
+            and trsv_lower_t(L, out, out))
+
+
+@numba.njit("boolean(f8[:, :], f8[:], f8)", **_JIT)
+def chol_rank1_inplace(L, x, sign):  # pragma: no cover - compiled
+    """Overwrite the lower factor ``L`` (m, m) of ``A`` with that of ``A + sign x xᵀ``
+    (``sign`` +1 or -1), and ``x`` (m,) with scratch: the LINPACK rotations, O(m²).
+
+    Returns False if a downdate makes a pivot non-positive (or not finite); ``L`` is then
+    partly modified and must be discarded."""
+    m = L.shape[0]
+    for k in range(m):
+        lkk = L[k, k]
+        r2 = lkk * lkk + sign * x[k] * x[k]
+        if not (r2 > 0.0 and r2 < np.inf):
+            return False
+        r = math.sqrt(r2)
+        c = r / lkk
+        s = x[k] / lkk
+        L[k, k] = r
+        for i in range(k + 1, m):
+            lik = (L[i, k] + sign * s * x[i]) / c
+            L[i, k] = lik
+            x[i] = c * x[i] - s * lik
+    return True
+
+
+@numba.njit("void(f8[:], f8[:, :], f8[:], f8, f8[:])", **_JIT)
+def rbf_column(x, X, inv_ls, signal_var, out):  # pragma: no cover - compiled
+    """``out[i] = signal_var exp(-|(X[i] - x) * inv_ls|² / 2)``: the ARD-RBF kernel between
+    one input ``x`` (d,) and the rows of ``X`` (n, d), with ``inv_ls`` the inverse lengthscales
+    (d,); ``out`` (n,)."""
+    n, d = X.shape
+    for i in range(n):
+        s = 0.0
+        for k in range(d):
+            t = (X[i, k] - x[k]) * inv_ls[k]
+            s += t * t
+        out[i] = signal_var * math.exp(-0.5 * s)
+
+
+@numba.njit("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:])", **_JIT)
+def stacked_means(Z, W, scale, x, out):  # pragma: no cover - compiled
+    """``out[j] = sum_i W[j, i] exp(-|Z[j, i] - x * scale[j]|²)`` for stacked posteriors:
+    ``Z`` (p, M, d) the active inputs times ``scale`` (p, d), ``W`` (p, M) the weights, ``x``
+    (d,); ``out`` (p,)."""
+    p, M, d = Z.shape
+    for j in range(p):
+        acc = 0.0
+        for i in range(M):
+            w = W[j, i]
+            if w == 0.0:
+                continue
+            s = 0.0
+            for k in range(d):
+                t = Z[j, i, k] - x[k] * scale[j, k]
+                s += t * t
+            acc += w * math.exp(-s)
+        out[j] = acc
+
+
+@numba.njit("void(f8[:, :, :], f8[:, :], f8[:, :], i8, f8[:, :], f8[:], f8[:], f8, f8)", **_JIT)
+def stack_write(Z, W, scale, j, Xa, inv_ls, alpha, signal_var, far):  # pragma: no cover
+    """Write posterior ``j`` into the stacks of :func:`stacked_means`: ``scale[j] = inv_ls /
+    sqrt(2)``, ``Z[j, i] = Xa[i] * scale[j]`` and ``W[j, i] = signal_var alpha[i]`` for its m
+    active points (``Xa`` (m, d), ``alpha`` (m,)); the rows above m get ``far`` and weight 0."""
+    m, d = Xa.shape
+    for k in range(d):
+        scale[j, k] = inv_ls[k] * math.sqrt(0.5)
+    for i in range(Z.shape[1]):
+        if i < m:
+            for k in range(d):
+                Z[j, i, k] = Xa[i, k] * scale[j, k]
+            W[j, i] = signal_var * alpha[i]
+        else:
+            for k in range(d):
+                Z[j, i, k] = far
+            W[j, i] = 0.0
+
+
+@numba.njit("void(f8[:], f8[:], f8[:], f8[:])", **_JIT)
+def periodic_features(q, dq, ddq, out):  # pragma: no cover - compiled
+    """``out = [sin q, cos q, q̇, q̈]`` for one state (``q``, ``dq``, ``ddq`` (nv,), ``out``
+    (4 nv,))."""
+    n = q.shape[0]
+    for i in range(n):
+        out[i] = math.sin(q[i])
+        out[n + i] = math.cos(q[i])
+        out[2 * n + i] = dq[i]
+        out[3 * n + i] = ddq[i]
+
+
+@numba.njit("Tuple((f8, b1))(f8[:], f8, f8[:, :], f8[:], f8, f8[:], f8[:, :], f8[:, :], f8[:], f8[:, :], "
+            "f8[:, :], f8[:], b1[:], i8, b1, f8[:], f8[:], f8[:, :], f8[:])", **_JIT)
+def window_entry(x, y, Xa, inv_ls, signal_var, alpha, L, LM, b, Kbuf, Xw, yw, valid, slot, full,
+                 k, v, LM_new, b_new):  # pragma: no cover - compiled
+    """A point ``(x, y)`` enters the online window at ``slot`` (the oldest point leaves it when
+    ``full``), O(m² + m d) for m active points (the state of :mod:`gp_ctc.gp.online_state`):
+
+    * ``k = k_I(x)`` (m,) and ``v = L⁻¹ k`` (m,) into the given arrays;
+    * ``LM_new`` (m, m): the factor of ``M + v vᵀ − v_old v_oldᵀ`` (``v_old = L⁻¹ k_old``,
+      ``k_old`` the leaving point's column of ``Kbuf``), by a rank-one update then downdate;
+    * ``b_new = b + k y − k_old y_old`` (m,);
+    * ``Kbuf[:m, slot] = k``, ``Xw[slot] = x``, ``yw[slot] = y``, ``valid[slot] = True``.
+
+    Returns the point's prediction error ``|y − k·alpha|`` under the model before it came (inf
+    with no active points) and whether the modification succeeded (False: the downdate lost
+    its digits, ``LM_new`` is garbage and the caller rebuilds the factors)."""
+    m = Xa.shape[0]
+    d = x.shape[0]
+    err = np.inf
+    ok = True
+    if m:
+        mu = 0.0
+        for i in range(m):
+            s = 0.0
+            for j in range(d):
+                t = (Xa[i, j] - x[j]) * inv_ls[j]
+                s += t * t
+            k[i] = signal_var * math.exp(-0.5 * s)
+            mu += k[i] * alpha[i]
+        err = abs(y - mu)
+        trsv_lower(L, k, v)
+        for i in range(m):
+            b_new[i] = b[i] + k[i] * y
+            for j in range(m):
+                LM_new[i, j] = LM[i, j]
+        scratch = v.copy()
+        ok = chol_rank1_inplace(LM_new, scratch, 1.0)
+        if full:
+            old = np.empty(m)
+            for i in range(m):
+                old[i] = Kbuf[i, slot]
+                b_new[i] -= old[i] * yw[slot]
+            trsv_lower(L, old, old)
+            ok = ok and chol_rank1_inplace(LM_new, old, -1.0)
+        for i in range(m):
+            Kbuf[i, slot] = k[i]
+    for j in range(d):
+        Xw[slot, j] = x[j]
+    yw[slot] = y
+    valid[slot] = True
+    return err, ok

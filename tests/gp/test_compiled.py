@@ -1,0 +1,163 @@
+"""The compiled kernels against dense NumPy / SciPy references: triangular solves, rank-one
+Cholesky up- and downdates, the online window's entry, the stacked means and the one-point
+features."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_triangular
+
+from gp_ctc.gp.compiled import (
+    chol_rank1_inplace,
+    periodic_features,
+    rbf_column,
+    solve_factored,
+    stack_write,
+    stacked_means,
+    trsv_lower,
+    trsv_lower_t,
+    window_entry,
+)
+from gp_ctc.learning.dataset import _periodic
+
+__all__: list[str] = []
+
+
+def _factor(m: int, seed: int = 0) -> np.ndarray:
+    R = np.random.default_rng(seed).normal(size=(m, m + 4))
+    return np.linalg.cholesky(R @ R.T)
+
+
+@pytest.mark.parametrize("order", ["C", "F"])
+@pytest.mark.parametrize("m", [1, 7, 60])
+def test_triangular_solves_equal_scipy_in_either_memory_order(m, order):
+    """L x = b and Lᵀ x = b agree with scipy's solve_triangular to 1e-12 relative, for C- and
+    Fortran-ordered factors, and in place (out is b)."""
+    L = np.asarray(_factor(m, m), order=order)
+    b = np.random.default_rng(1).normal(size=m)
+    out = np.empty(m)
+    assert trsv_lower(L, b, out)
+    np.testing.assert_allclose(out, solve_triangular(L, b, lower=True), rtol=1e-12, atol=1e-14)
+    assert trsv_lower_t(L, b, out)
+    np.testing.assert_allclose(out, solve_triangular(L, b, lower=True, trans=1), rtol=1e-12, atol=1e-14)
+    inplace = b.copy()
+    assert trsv_lower(L, inplace, inplace)
+    np.testing.assert_allclose(inplace, solve_triangular(L, b, lower=True), rtol=1e-12, atol=1e-14)
+
+
+def test_a_zero_pivot_is_reported_not_divided_by():
+    L = _factor(5)
+    L[2, 2] = 0.0
+    out = np.empty(5)
+    assert not trsv_lower(L, np.ones(5), out)
+    assert not trsv_lower_t(L, np.ones(5), out)
+
+
+def test_factored_solve_is_the_inverse_of_l_m_lt():
+    """solve_factored(L, L_M, b) = (L M Lᵀ)⁻¹ b with M = L_M L_Mᵀ (dense solve)."""
+    L, LM = _factor(12, 1), _factor(12, 2)
+    A = L @ LM @ LM.T @ L.T
+    b = np.random.default_rng(3).normal(size=12)
+    out = np.empty(12)
+    assert solve_factored(L, LM, b, out)
+    np.testing.assert_allclose(A @ out, b, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("m", [1, 3, 50, 130])
+def test_rank_one_update_then_downdate_equal_numpy_cholesky(m):
+    """The LINPACK rotations give numpy's factor of A + x xᵀ, then of (A + x xᵀ) − w wᵀ, to
+    1e-9 relative; lower triangular with a positive diagonal; x is scratch."""
+    L = _factor(m, m)
+    A = L @ L.T
+    rng = np.random.default_rng(m)
+    x = rng.normal(size=m)
+    w = 0.5 * L[:, 0] * rng.uniform(0.5, 1.0)
+    F = L.copy()
+    assert chol_rank1_inplace(F, x.copy(), 1.0)
+    np.testing.assert_allclose(F, np.linalg.cholesky(A + np.outer(x, x)), rtol=1e-9, atol=1e-11)
+    assert chol_rank1_inplace(F, w.copy(), -1.0)
+    want = np.linalg.cholesky(A + np.outer(x, x) - np.outer(w, w))
+    np.testing.assert_allclose(F, want, rtol=1e-9, atol=1e-11)
+    assert not np.triu(F, 1).any() and np.all(np.diag(F) > 0)
+
+
+def test_an_indefinite_downdate_returns_false():
+    L = _factor(8)
+    z = 100 * np.random.default_rng(1).normal(size=8)
+    assert not chol_rank1_inplace(L.copy(), z, -1.0)
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_window_entry_equals_its_dense_definition(full):
+    """window_entry's outputs against the formulas: k = k_I(x), v = L⁻¹k, the prediction
+    error |y − k·α|, L_M' L_M'ᵀ = L_M L_Mᵀ + v vᵀ (− v_old v_oldᵀ when the window is full),
+    b' = b + k y (− k_old y_old), and the window buffers written at the slot."""
+    rng = np.random.default_rng(4)
+    m, d, w, slot = 9, 3, 6, 2
+    Xa, x, y = rng.normal(size=(m, d)), rng.normal(size=d), 0.7
+    ls, sf2 = np.array([0.8, 1.3, 2.0]), 1.7
+    alpha, b = rng.normal(size=m), rng.normal(size=m)
+    L, LM = _factor(m, 5), 3.0 * _factor(m, 6)
+    Kbuf, Xw, yw = rng.normal(size=(m, w)), rng.normal(size=(w, d)), rng.normal(size=w)
+    valid = np.zeros(w, dtype=bool)
+    k_old, y_old = Kbuf[:, slot].copy(), yw[slot]
+    k, v, LM_new, b_new = np.empty(m), np.empty(m), np.empty((m, m)), np.empty(m)
+    err, ok = window_entry(x, y, Xa, 1.0 / ls, sf2, alpha, L, LM, b, Kbuf, Xw, yw, valid, slot,
+                           full, k, v, LM_new, b_new)
+    k_want = sf2 * np.exp(-0.5 * (((Xa - x) / ls) ** 2).sum(axis=1))
+    v_want = solve_triangular(L, k_want, lower=True)
+    M_want = LM @ LM.T + np.outer(v_want, v_want)
+    b_want = b + k_want * y
+    if full:
+        v_old = solve_triangular(L, k_old, lower=True)
+        M_want -= np.outer(v_old, v_old)
+        b_want -= k_old * y_old
+    assert ok
+    np.testing.assert_allclose(k, k_want, rtol=1e-13)
+    np.testing.assert_allclose(v, v_want, rtol=1e-11, atol=1e-13)
+    assert err == pytest.approx(abs(y - k_want @ alpha), rel=1e-12)
+    np.testing.assert_allclose(LM_new, np.linalg.cholesky(M_want), rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(b_new, b_want, rtol=1e-13)
+    np.testing.assert_array_equal(Kbuf[:, slot], k)
+    np.testing.assert_array_equal(Xw[slot], x)
+    assert yw[slot] == y and valid[slot] and valid.sum() == 1
+
+
+def test_window_entry_without_active_points_only_fills_the_window():
+    Xw, yw, valid = np.zeros((4, 2)), np.zeros(4), np.zeros(4, dtype=bool)
+    empty = np.zeros((0, 0))
+    err, ok = window_entry(np.array([1.0, 2.0]), 3.0, np.zeros((0, 2)), np.ones(2), 1.0,
+                           np.zeros(0), empty, empty, np.zeros(0), np.zeros((0, 4)), Xw, yw, valid,
+                           1, False, np.zeros(0), np.zeros(0), empty, np.zeros(0))
+    assert ok and math.isinf(err)
+    assert Xw[1].tolist() == [1.0, 2.0] and yw[1] == 3.0 and valid.tolist() == [False, True, False, False]
+
+
+def test_stacked_means_equal_the_kernel_sums():
+    """stack_write + stacked_means give sum_i sf2 α_i k(x, X_i) per posterior, with padded
+    rows contributing nothing."""
+    rng = np.random.default_rng(7)
+    d, M = 4, 10
+    posts = [(rng.normal(size=(m, d)), rng.uniform(0.5, 2.0, d), rng.uniform(0.5, 3.0), rng.normal(size=m))
+             for m in (10, 6, 1)]
+    Z, W, scale = np.empty((3, M, d)), np.empty((3, M)), np.empty((3, d))
+    for j, (Xa, ls, sf2, alpha) in enumerate(posts):
+        stack_write(Z, W, scale, j, Xa, 1.0 / ls, alpha, sf2, 1e100)
+    x, out = rng.normal(size=d), np.empty(3)
+    stacked_means(Z, W, scale, x, out)
+    for j, (Xa, ls, sf2, alpha) in enumerate(posts):
+        k = np.empty(len(alpha))
+        rbf_column(x, Xa, 1.0 / ls, 1.0, k)
+        assert out[j] == pytest.approx(sf2 * k @ alpha, rel=1e-12)
+        np.testing.assert_allclose(k, np.exp(-0.5 * (((Xa - x) / ls) ** 2).sum(1)), rtol=1e-13)
+
+
+def test_periodic_features_of_one_state_equal_the_batch_map():
+    rng = np.random.default_rng(8)
+    q, dq, ddq = rng.normal(size=(3, 5))
+    out = np.empty(20)
+    periodic_features(q, dq, ddq, out)
+    np.testing.assert_allclose(out, _periodic(q, dq, ddq), rtol=1e-15, atol=1e-16)
