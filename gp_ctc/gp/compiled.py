@@ -210,3 +210,25 @@ def window_entry(x, y, Xa, inv_ls, signal_var, alpha, L, LM, b, Kbuf, Xw, yw, va
     yw[slot] = y
     valid[slot] = True
     return err, ok
+
+
+def _warm_up() -> None:
+    """Call every kernel once: a cached kernel's first call still costs 0.1–0.4 ms (the
+    dispatcher's set-up), which must not land in a control step."""
+    one, vec, mat = np.ones(1), np.ones(1), np.eye(1)
+    trsv_lower(mat, one, vec)
+    trsv_lower_t(mat, one, vec)
+    solve_factored(mat, mat, one, vec)
+    chol_rank1_inplace(np.eye(1), np.zeros(1), 1.0)
+    rbf_column(one, mat, one, 1.0, vec)
+    Z, W, scale = np.zeros((1, 1, 1)), np.zeros((1, 1)), np.ones((1, 1))
+    stack_write(Z, W, scale, 0, mat, one, one, 1.0, 1e100)
+    stacked_means(Z, W, scale, one, vec)
+    periodic_features(one, one, one, np.empty(4))
+    valid = np.zeros(1, dtype=np.bool_)
+    window_entry(one, 1.0, mat, one, 1.0, one, mat, mat, one, np.zeros((1, 1)), np.zeros((1, 1)),
+                 np.zeros(1), valid, 0, False, np.empty(1), np.empty(1), np.empty((1, 1)),
+                 np.empty(1))
+
+
+_warm_up()

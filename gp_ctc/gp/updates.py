@@ -79,6 +79,19 @@ class OnlineUpdates:
         self._n_updates += 1
         return self.finish_update(None if finish else 1)
 
+    def start_online(self, d: int) -> None:
+        """Set up the online state now, for inputs of size ``d``, so that the first
+        :meth:`update` costs what any other does (a control loop calls this before it starts;
+        :meth:`update` otherwise does it on the first point). Nothing changes if it is set up
+        already."""
+        if self.d_ is None:
+            self.d_ = int(d)
+        elif int(d) != self.d_:
+            raise InputError(f"start_online: inputs of size {d}, the model has {self.d_}")
+        self.finish_update()
+        if self._online is None:
+            self._start_online()
+
     def finish_update(self, stages: int | None = None) -> bool:
         """Do the next ``stages`` stages (None: all) of an ``update(x, y, finish=False)``;
         returns whether the point was inserted (False until the last stage, or when no update

@@ -58,7 +58,7 @@ class _OnlineLearner:
         self.smoother = FixedLagSmoother(arms.nominal.nv, dt, opts.online_half_window)
         self.updates = self.inserted = 0
         self.spread, self.staged = spread != "off", spread == "stages"
-        self._queue: deque[tuple[int, tuple]] = deque()  # (joint, sample) updates not started
+        self._queue: deque[tuple[int, tuple]] = deque()  # (joint, (x, target)) not started
         self._current: int | None = None  # the joint whose staged update is under way
         self.items = self.most_items = 0  # work items done; the most in one step
         self.step_items: list[int] = []  # work items (updates when not spread) per step
@@ -74,7 +74,8 @@ class _OnlineLearner:
                 self.inserted += self.residual.update(q, dq, ddq, y)
                 self.step_items.append(1)
                 return
-            self._queue.extend((j, (q, dq, ddq, y)) for j in range(len(y)))
+            x, targets = self.residual.learning_sample(q, dq, ddq, y)
+            self._queue.extend((j, (x, targets[j])) for j in range(len(y)))
         items = 0
         if self.spread:
             items = -(-self._backlog() // self.opts.online_update_every)  # ceil
@@ -112,7 +113,7 @@ class _OnlineLearner:
         elif self._queue:
             joint, sample = self._queue.popleft()
             self._started += 1
-            self.inserted += residual.update(*sample, joints=[joint], finish=not self.staged)
+            self.inserted += residual.update_joint(joint, *sample, finish=not self.staged)
             if self.staged and residual.update_pending(joint):
                 self._current = joint
 
@@ -146,6 +147,7 @@ def online_result(
     if spread not in SPREADS:
         raise InputError(f"unknown online_spread '{spread}'; choose from {SPREADS}")
     learner = _OnlineLearner(arms, residual, opts, config.seed, config.dt, spread)
+    residual.start_online()
     if opts.online_reoptimize == "background" and opts.online_reoptimize_every:
         start_worker()  # before the loop: starting the worker process takes ~1 s
     controller = config.controller(arms.nominal, residual, opts.gp_query)

@@ -144,18 +144,37 @@ class GPResidual:
                 (:meth:`SparseGP.update <gp_ctc.gp.SparseGP.update>`); :meth:`finish_update`
                 does the others (and counts the insertions).
         """
+        x, y = self.learning_sample(q, dq, ddq, y)
+        if joints is None and finish:
+            self._has_data = True
+            return int(self.model.update(x, y).sum())
+        joints = range(self.nv) if joints is None else joints
+        return sum(self.update_joint(j, x, y[j], finish) for j in joints)
+
+    def start_online(self) -> None:
+        """Set up every joint's online state before a control loop starts (the first update
+        otherwise does it, ~0.8 ms inside one control step)."""
+        d = self._map(np.zeros(self.nv), np.zeros(self.nv), np.zeros(self.nv)).shape[0]
+        for gp in self.gps:
+            gp.start_online(d)
+
+    def learning_sample(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
+                        y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the GPs learn from one measured sample (arguments as :meth:`update`'s): the
+        input x (d,) and the per-joint targets (nv,) after the prior mean, the basis and the
+        offset, for :meth:`update_joint` (a control loop forms them once per sample)."""
         x = self._map(q, dq, ddq)
         y = np.asarray(y, dtype=np.float64)
         if self.prior_mean is not None:
             y = y - self.prior_mean.predict_one(q, dq, ddq)
         if self._basis is not None:
             y = self._basis.target_one(q, y)
-        y = y - self.offset
-        if joints is None and finish:
-            self._has_data = True
-            return int(self.model.update(x, y).sum())
-        joints = range(self.nv) if joints is None else joints
-        inserted = sum(int(self.model.update_output(j, x, y[j], finish)) for j in joints)
+        return x, y - self.offset
+
+    def update_joint(self, joint: int, x: np.ndarray, target: float, finish: bool = True) -> int:
+        """One joint's GP learns the sample ``(x, target)`` of :meth:`learning_sample`
+        (``finish`` as :meth:`update`'s); returns 1 if it took the sample as active."""
+        inserted = int(self.model.update_output(joint, x, target, finish))
         if not self._has_data:
             self._has_data = all(gp.d_ is not None for gp in self.gps)
         return inserted

@@ -255,3 +255,27 @@ def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_tr
     for name in ("L", "LM", "b", "alpha", "Kbuf", "lengthscales"):
         np.testing.assert_array_equal(getattr(bad, name), getattr(before, name))
     assert bad.signal_var == before.signal_var
+
+
+def test_start_online_sets_up_the_state_and_changes_no_result():
+    """start_online(d) before the first update gives the models of updates alone (it moves
+    the set-up out of the first update); a second call changes nothing; a wrong size is an
+    InputError naming both sizes."""
+    from gp_ctc.errors import InputError
+
+    rng = np.random.default_rng(3)
+    X = rng.uniform(-2, 2, (60, 2))
+    y = np.sin(X[:, 0]) + 0.1 * rng.standard_normal(60)
+    params = {"lengthscales": np.array([0.8, 1.2]), "signal_var": 1.0, "noise_var": 0.01}
+    plain, started = SparseGP(n_active=10, params=params), SparseGP(n_active=10, params=params)
+    started.start_online(2)
+    started.start_online(2)
+    with pytest.raises(InputError, match="inputs of size 3, the model has 2"):
+        started.start_online(3)
+    for x, t in zip(X, y, strict=True):
+        plain.update(x, t)
+        started.update(x, t)
+    Xs = rng.uniform(-2, 2, (20, 2))
+    for a, b in zip(plain.predict(Xs, return_std=True), started.predict(Xs, return_std=True),
+                    strict=True):
+        np.testing.assert_array_equal(a, b)

@@ -96,6 +96,13 @@ class _CountingResidual:
         self.calls.append(("update", tuple(range(2)) if joints is None else tuple(joints), finish))
         return self.residual.update(q, dq, ddq, y, joints, finish)
 
+    def learning_sample(self, q, dq, ddq, y):
+        return self.residual.learning_sample(q, dq, ddq, y)
+
+    def update_joint(self, joint, x, target, finish=True):
+        self.calls.append(("update", (joint,), finish))
+        return self.residual.update_joint(joint, x, target, finish)
+
     def finish_update(self, joints=None, stages=None):
         self.calls.append(("finish", tuple(joints), stages))
         return self.residual.finish_update(joints, stages)
