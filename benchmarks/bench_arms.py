@@ -49,6 +49,7 @@ VARIANTS: dict[str, dict] = {
     "torque-ff": {"gp_query": "desired", "residual_basis": "torque"},
     "accel-v": {"gp_query": "desired_velocity", "residual_basis": "acceleration"},
     "accel-ff": {"gp_query": "desired", "residual_basis": "acceleration"},
+    "combined-ff": {"gp_query": "desired", "residual_basis": "combined"},
 }
 """Option sets, the same for every arm: ``default`` the library's defaults."""
 

@@ -75,9 +75,10 @@ def _add_run_flags(p: argparse.ArgumentParser) -> None:
                    help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
                         "least-squares rigid-body regressor (rigid-body), with per-joint viscous and "
                         "Coulomb friction (rigid-body+friction)")
-    p.add_argument("--residual-basis", choices=["torque", "acceleration"],
+    p.add_argument("--residual-basis", choices=["torque", "acceleration", "combined"],
                    help="offline GP scenarios: the GPs learn the torque residual (default, the "
-                        "report's) or M(q)^-1 times it, the tracking loop's own drive")
+                        "report's), M(q)^-1 times it (the tracking loop's own drive), or both, "
+                        "combined by their posteriors")
     p.add_argument("--gp-query", choices=[g.replace("_", "-") for g in GP_QUERIES],
                    help="where the controller evaluates the GPs: (q, q̇, v) with the measured "
                         "(estimated) velocity (measured, the report's), with the desired velocity "

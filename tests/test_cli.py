@@ -91,6 +91,8 @@ def test_gp_query_without_a_residual_exits_2(capsys, tmp_path):
 def test_residual_basis_only_on_offline_scenarios(capsys, tmp_path):
     assert main(["run", "gp-online", "--residual-basis", "acceleration", "--out", str(tmp_path)]) == 2
     assert "--residual-basis applies to gp-offline-known" in capsys.readouterr().err
+    assert main(["run", "gp-online", "--residual-basis", "combined", "--out", str(tmp_path)]) == 2
+    assert "--residual-basis applies to gp-offline-known" in capsys.readouterr().err
 
 
 def test_gp_query_reaches_the_run_options():
@@ -104,6 +106,8 @@ def test_gp_query_reaches_the_run_options():
     assert given.options == {"gp_query": "desired_velocity"}
     basis = _config(parse(["run", "gp-offline-unknown", "--residual-basis", "acceleration"]))
     assert basis.options == {"residual_basis": "acceleration"}
+    both = _config(parse(["run", "gp-offline-unknown", "--residual-basis", "combined"]))
+    assert LearningOptions.from_config(both).residual_basis == "combined"
     default = _config(parse(["run", "gp-online"]))
     assert default.options == {} and LearningOptions.from_config(default).gp_query == "desired_velocity"
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -79,3 +80,17 @@ def test_active_points_must_be_positive(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "gp-offline-known", "--active-points", "0"])
     assert exc.value.code == 2 and "--active-points: must be >= 1" in capsys.readouterr().err
+
+
+def test_the_combined_basis_runs_a_scenario_and_reports_both_bases(tmp_path):
+    """gp-offline-unknown with residual_basis = combined: both bases' GPs are fitted (the
+    gp block lists 2 × nv of them), the std is recorded and the error bound computed, and the
+    run is written like any other."""
+    config = _small_config("gp-offline-unknown")
+    config = dataclasses.replace(config, options={**config.options, "residual_basis": "combined",
+                                                  "gp_query": "desired"})
+    metrics = run_scenario("gp-offline-unknown", config, tmp_path)
+    assert len(metrics["gp"]["n_active"]) == 4 and len(metrics["gp"]["params"]) == 4
+    assert metrics["gp"]["options"]["residual_basis"] == "combined"
+    assert len(metrics["improvement"]) == 2 and min(metrics["improvement"]) > 1.0
+    assert all(0.0 <= f <= 1.0 for f in metrics["gp"]["error_bound"]["inside"])

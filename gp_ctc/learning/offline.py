@@ -13,6 +13,7 @@ from ..scenarios import RunConfig, Scenario, ScenarioResult, timed_simulation
 from ..sim.logs import SensorLog
 from ..sim.simulation import Rollout, simulate
 from ..trajectory import Trajectory
+from .combined import CombinedResidual
 from .dataset import ResidualData, random_training_trajectories, residual_dataset
 from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
@@ -81,14 +82,14 @@ def _record_logs(scenario: Scenario, arms: ArmPair, config: RunConfig, opts: Lea
     return logs, errors
 
 
-def _coverage(residual: GPResidual, test: ResidualData) -> list[float]:
+def _coverage(residual: GPResidual | CombinedResidual, test: ResidualData) -> list[float]:
     """Per joint, the fraction of held-out true residuals inside the GP's mean ± 2 latent std
     (a calibrated posterior gives about 95 %)."""
     mean, std = residual.predict(test.q, test.dq, test.ddq)
     return np.mean(np.abs(test.y_clean - mean) <= 2.0 * std, axis=0).tolist()
 
 
-def gp_block(residual: GPResidual, rollout: Rollout, n_train: int, selection: str,
+def gp_block(residual: GPResidual | CombinedResidual, rollout: Rollout, n_train: int, selection: str,
              test: ResidualData | None, opts: LearningOptions) -> dict:
     """The ``gp`` block of metrics.json: sizes, fit time, test nMSE, mean std, hyperparameters."""
     return {
@@ -126,9 +127,14 @@ def offline_result(
     progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
     mean = None if opts.prior_mean == "zero" else RigidBodyMean(
         arms.nominal, friction=opts.prior_mean == "rigid_body+friction")
-    residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points, selection=selection,
-                          objective=opts.objective, em_starts=opts.em_starts, prior_mean=mean,
-                          basis=opts.residual_basis, arm=arms.nominal, seed=config.seed).fit(data)
+    settings = {"selection": selection, "objective": opts.objective, "em_starts": opts.em_starts,
+                "prior_mean": mean, "seed": config.seed}
+    if opts.residual_basis == "combined":
+        residual = CombinedResidual(arms.nominal.nv, opts.feature, config.active_points,
+                                    arms.nominal, **settings).fit(data)
+    else:
+        residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points,
+                              basis=opts.residual_basis, arm=arms.nominal, **settings).fit(data)
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,

@@ -17,7 +17,10 @@ from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .basis import BASES
 from .dataset import DEFAULT_RELATIVE_NOISE
 
-__all__ = ["PRIOR_MEANS", "TRAINING_DATA", "LearningOptions", "residual_prior"]
+__all__ = ["PRIOR_MEANS", "RESIDUAL_BASES", "TRAINING_DATA", "LearningOptions", "residual_prior"]
+
+RESIDUAL_BASES = (*BASES, "combined")
+"""Values of ``residual_basis``: one GP basis, or both combined (offline fits)."""
 
 PRIOR_MEANS = ("zero", "rigid_body", "rigid_body+friction")
 TRAINING_DATA = ("logs", "model")
@@ -68,9 +71,11 @@ class LearningOptions:
             short lengthscale on their joint's velocity (friction near q̇ = 0) turn the
             estimate's noise into torque jitter (docs/plant.md); GPs evaluated at v change the
             loop's gain through ∂μ/∂v (docs/uncertainty.md).
-        residual_basis: Offline fits: what the GPs learn, ``torque`` (Δu [N m], the report's) or
+        residual_basis: Offline fits: what the GPs learn, ``torque`` (Δu [N m], the report's),
             ``acceleration`` (M̂(q)⁻¹ Δu [rad/s²], the tracking loop's own drive, mapped back
-            through M̂(q); :mod:`gp_ctc.learning.basis`, docs/uncertainty.md).
+            through M̂(q); :mod:`gp_ctc.learning.basis`), or ``combined`` (both, combined by
+            their posteriors' precisions in the acceleration space;
+            :mod:`gp_ctc.learning.combined`); docs/uncertainty.md.
         online_half_window: Online: the fixed-lag smoother's half window L [samples]: a target
             for step k − L is formed at step k (encoder sensing). 15 (15 ms), shorter than the
             offline 25: over seeds 0–19 of gp-online the worst joint went from 8.9× to 13.2× and
@@ -158,8 +163,9 @@ class LearningOptions:
         starts = arm.em_starts if self.em_starts is None else self.em_starts
         if starts < 1:
             raise InputError(f"em_starts must be >= 1, got {starts}")
-        if self.residual_basis not in BASES:
-            raise InputError(f"unknown residual_basis '{self.residual_basis}'; choose from {BASES}")
+        if self.residual_basis not in RESIDUAL_BASES:
+            raise InputError(f"unknown residual_basis '{self.residual_basis}'; choose from "
+                             f"{RESIDUAL_BASES}")
         if self.gp_query not in GP_QUERIES:
             raise InputError(f"unknown gp_query '{self.gp_query}'; choose from {GP_QUERIES}")
         data = self.training_data or ("model" if sensing == "ideal" else "logs")

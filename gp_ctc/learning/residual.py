@@ -16,7 +16,7 @@ from .basis import BASES, AccelerationBasis
 from .dataset import POINT_MAPS, ResidualData, features
 from .rigid_body_mean import RigidBodyMean
 
-__all__ = ["GPResidual"]
+__all__ = ["GPResidual", "held_out_nmse"]
 
 class GPResidual:
     """Learned torque residual Δu(q, q̇, q̈) [N m]: one independent SparseGP per joint.
@@ -227,11 +227,22 @@ class GPResidual:
             mean += self.prior_mean.predict(q, dq, ddq)
         return mean, std
 
+    def own_basis_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """The GPs' mean (with the offset) and latent std in their own basis, (nv,) each: N m
+        in the torque basis, rad/s² in the acceleration basis; no prior mean, no mapping."""
+        mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
+        return mean + self.offset, std
+
+    def own_basis(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`own_basis_step` for batches of states (n, nv); each result (n, nv)."""
+        mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
+        return mean + self.offset, std
+
     def test_nmse(self, data: ResidualData) -> list[float]:
         """Normalised mean squared error per joint on held-out data (noise-free targets)."""
-        mean, _ = self.predict(data.q, data.dq, data.ddq)
-        err = np.mean((mean - data.y_clean) ** 2, axis=0)
-        return (err / np.maximum(np.var(data.y_clean, axis=0), 1e-300)).tolist()
+        return held_out_nmse(self, data)
 
     def reoptimization_summary(self) -> dict:
         """The joints' online re-optimisations: ``mode``, ``delay``, counts (``count`` applied,
@@ -286,6 +297,14 @@ class GPResidual:
         from .residual_file import load_residual
 
         return load_residual(folder, model)
+
+
+def held_out_nmse(residual, data: ResidualData) -> list[float]:
+    """Normalised mean squared error per joint of ``residual.predict`` on held-out data
+    (noise-free targets)."""
+    mean, _ = residual.predict(data.q, data.dq, data.ddq)
+    err = np.mean((mean - data.y_clean) ** 2, axis=0)
+    return (err / np.maximum(np.var(data.y_clean, axis=0), 1e-300)).tolist()
 
 
 def _per_joint(name: str, value: dict | list[dict] | None, nv: int) -> list:
