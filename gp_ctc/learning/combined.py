@@ -8,10 +8,12 @@ z_a = μ_z, with covariance diag(σ_z²). Two Gaussian estimates of one quantity
 
     z = P⁻¹ (M̂ diag(σ_t⁻²) μ_t + diag(σ_z⁻²) μ_z),   P = M̂ diag(σ_t⁻²) M̂ + diag(σ_z⁻²),
 
-and the correction the controller applies is M̂ z, with torque covariance M̂ P⁻¹ M̂. Along the
-directions where the torque GPs' errors are amplified, the acceleration GPs take over; where
-M̂ is benign, the (usually more accurate) torque GPs keep it. docs/uncertainty.md has the
-measurements.
+and the correction the controller applies is M̂ z. Along the directions where the torque GPs'
+errors are amplified, the acceleration GPs take over; where M̂ is benign, the (usually more
+accurate) torque GPs keep it. The two were fitted on the same data, so their errors are not
+independent and the product's covariance M̂ P⁻¹ M̂ would be too narrow (its ±2σ band covered
+63–70 % of the 2R's held-out residuals): the reported std is the sum of the two weighted parts'
+stds, a bound whatever their correlation. docs/uncertainty.md has the measurements.
 """
 
 from __future__ import annotations
@@ -42,7 +44,9 @@ def combine_bases(M: np.ndarray, mean_t: np.ndarray, std_t: np.ndarray, mean_z: 
         mean_z, std_z: The acceleration-basis GPs' mean and latent std [rad/s²], (nv,).
 
     Returns:
-        ``(M̂ z, sqrt(diag(M̂ P⁻¹ M̂)))`` [N m], each (nv,) (the module's formula).
+        ``(M̂ z, std)`` [N m], each (nv,): with H = P⁻¹ M̂, z's two parts' torque covariances are
+        Hᵀ P_t H and Hᵀ P_z H (P_t = M̂ diag(σ_t⁻²) M̂, P_z = diag(σ_z⁻²)), and std is the sum of
+        their diagonals' square roots.
     """
     wt = 1.0 / np.square(np.maximum(std_t, _MIN_STD))
     wz = 1.0 / np.square(np.maximum(std_z, _MIN_STD))
@@ -50,8 +54,11 @@ def combine_bases(M: np.ndarray, mean_t: np.ndarray, std_t: np.ndarray, mean_z: 
     P.flat[:: len(wz) + 1] += wz
     C = np.linalg.cholesky(P)
     z = np.linalg.solve(C.T, np.linalg.solve(C, M @ (wt * mean_t) + wz * mean_z))
-    G = np.linalg.solve(C, M)  # C⁻¹ M̂: M̂ P⁻¹ M̂ = Gᵀ G
-    return M @ z, np.sqrt(np.einsum("ij,ij->j", G, G))
+    H = np.linalg.solve(C.T, np.linalg.solve(C, M))  # P⁻¹ M̂
+    part_t = np.sqrt(wt)[:, None] * (M @ H)  # its columns' squared norms: diag(Hᵀ P_t H)
+    part_z = np.sqrt(wz)[:, None] * H
+    return M @ z, np.sqrt(np.einsum("ij,ij->j", part_t, part_t)) + np.sqrt(
+        np.einsum("ij,ij->j", part_z, part_z))
 
 
 class CombinedResidual:
