@@ -176,24 +176,17 @@ def window_entry(x, y, Xa, inv_ls, signal_var, alpha, L, LM, b, Kbuf, Xw, yw, va
     with no active points) and whether the modification succeeded (False: the downdate lost
     its digits, ``LM_new`` is garbage and the caller rebuilds the factors)."""
     m = Xa.shape[0]
-    d = x.shape[0]
     err = np.inf
     ok = True
     if m:
+        rbf_column(x, Xa, inv_ls, signal_var, k)
         mu = 0.0
         for i in range(m):
-            s = 0.0
-            for j in range(d):
-                t = (Xa[i, j] - x[j]) * inv_ls[j]
-                s += t * t
-            k[i] = signal_var * math.exp(-0.5 * s)
             mu += k[i] * alpha[i]
         err = abs(y - mu)
         trsv_lower(L, k, v)
-        for i in range(m):
-            b_new[i] = b[i] + k[i] * y
-            for j in range(m):
-                LM_new[i, j] = LM[i, j]
+        b_new[:] = b + k * y
+        LM_new[:, :] = LM
         scratch = v.copy()
         ok = chol_rank1_inplace(LM_new, scratch, 1.0)
         if full:
@@ -205,8 +198,7 @@ def window_entry(x, y, Xa, inv_ls, signal_var, alpha, L, LM, b, Kbuf, Xw, yw, va
             ok = ok and chol_rank1_inplace(LM_new, old, -1.0)
         for i in range(m):
             Kbuf[i, slot] = k[i]
-    for j in range(d):
-        Xw[slot, j] = x[j]
+    Xw[slot] = x
     yw[slot] = y
     valid[slot] = True
     return err, ok

@@ -19,7 +19,6 @@ stds, a bound whatever their correlation. docs/uncertainty.md has the measuremen
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from ..arms.robot import RobotModel
 from ..errors import InputError
@@ -88,7 +87,7 @@ class CombinedResidual:
                                  prior_mean=prior_mean, **gp_kwargs)
         self.acceleration = GPResidual(nv, feature, n_active, basis="acceleration", arm=arm,
                                        prior_mean=prior_mean, **gp_kwargs)
-        self._pin_model, self._pin_data = arm.model, pin.Data(arm.model)
+        self._arm = arm
 
     def fit(self, data: ResidualData) -> CombinedResidual:
         """Fit both bases' GPs on the same data."""
@@ -111,14 +110,10 @@ class CombinedResidual:
         """Wall time of both fits [s]."""
         return self.torque.fit_seconds + self.acceleration.fit_seconds
 
-    def _mass(self, q: np.ndarray) -> np.ndarray:
-        M = pin.crba(self._pin_model, self._pin_data, q)
-        return np.triu(M) + np.triu(M, 1).T
-
     def predict_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
         """Combined mean and latent std [N m], (nv,) each, at one query (q, q̇, v)."""
-        mean, std = combine_bases(self._mass(q), *self.torque.own_basis_step(q, dq, v),
+        mean, std = combine_bases(self._arm.mass_matrix(q), *self.torque.own_basis_step(q, dq, v),
                                   *self.acceleration.own_basis_step(q, dq, v))
         if self.prior_mean is not None:
             mean += self.prior_mean.predict_one(q, dq, v)
@@ -131,7 +126,7 @@ class CombinedResidual:
         mz, sz = self.acceleration.own_basis(q, dq, ddq)
         mean, std = np.empty_like(mt), np.empty_like(st)
         for k, qk in enumerate(np.asarray(q, dtype=np.float64)):
-            mean[k], std[k] = combine_bases(self._mass(qk), mt[k], st[k], mz[k], sz[k])
+            mean[k], std[k] = combine_bases(self._arm.mass_matrix(qk), mt[k], st[k], mz[k], sz[k])
         if self.prior_mean is not None:
             mean += self.prior_mean.predict(q, dq, ddq)
         return mean, std
