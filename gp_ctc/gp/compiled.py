@@ -1,6 +1,7 @@
 """Compiled kernels (Numba) for the control step's small dense work: triangular solves with one
 right-hand side, rank-one Cholesky up- and downdates in O(m²), the RBF kernel column of one
-input, and the means of stacked posteriors.
+input, the means of stacked posteriors, and the online window's entry and an insertion's two
+stages.
 
 At the control loop's sizes (m ≈ 50) each NumPy or LAPACK call costs a few microseconds of
 wrapper around well under a microsecond of arithmetic, and an update was ~30 of them
@@ -17,7 +18,9 @@ import numba
 import numpy as np
 
 __all__ = [
+    "appended_factors",
     "chol_rank1_inplace",
+    "insertion_row",
     "periodic_features",
     "rbf_column",
     "solve_factored",
@@ -204,6 +207,78 @@ def window_entry(x, y, Xa, inv_ls, signal_var, alpha, L, LM, b, Kbuf, Xw, yw, va
     return err, ok
 
 
+@numba.njit("boolean(f8[:], f8[:, :], f8[:], f8, b1[:], f8[:, :], f8[:], f8[:, :], f8, f8[:], "
+            "f8[:], f8[:], f8[:], f8[:], f8[:])", **_JIT)
+def insertion_row(x, Xw, inv_ls, signal_var, valid, L, l_row, Kuf, cond, yw, b, kW, v, b_out,
+                  scratch):  # pragma: no cover - compiled
+    """The row of ``V = L_new⁻¹ K_uf`` that a new active point ``x`` adds (the online
+    insertion's first stage): ``kW`` (w,) = k(x, window) (0 at invalid slots) and
+    ``v = (kW − K_ufᵀ L⁻ᵀ l_row) / √cond`` (w,), where ``l_row = L⁻¹ k_I(x)`` (m,), ``L`` (m, m)
+    the active set's factor, ``K_uf`` (m, w) its kernel with the window, ``cond`` the
+    conditional variance; ``b_out`` (m + 1,) = ``[b, kW · yw]`` (``b = K_uf yw`` (m,), ``yw``
+    (w,) the window's targets). ``scratch`` (m,). Returns False on a zero pivot."""
+    rbf_column(x, Xw, inv_ls, signal_var, kW)
+    w, m = kW.shape[0], L.shape[0]
+    b_new = 0.0
+    for i in range(w):
+        if not valid[i]:
+            kW[i] = 0.0
+        v[i] = kW[i]
+        b_new += kW[i] * yw[i]
+    for r in range(m):
+        b_out[r] = b[r]
+    b_out[m] = b_new
+    if m and not trsv_lower_t(L, l_row, scratch):
+        return False
+    for r in range(m):  # row by row: K_uf is C-ordered
+        t = scratch[r]
+        for i in range(w):
+            v[i] -= t * Kuf[r, i]
+    s = 1.0 / math.sqrt(cond)
+    for i in range(w):
+        v[i] *= s
+    return True
+
+
+@numba.njit("boolean(f8[:, :], f8[:, :], f8[:], f8, f8[:, :], f8[:], f8, f8[:, :], f8[:, :], "
+            "f8[:])", **_JIT)
+def appended_factors(L, LM, l_row, kjj, Kuf, v, noise_var, L_out, LM_out,
+                     scratch):  # pragma: no cover - compiled
+    """The factors ``L`` and ``L_M`` (m, m) with the new active point's row and column
+    (the insertion's second stage), into ``L_out``, ``LM_out`` (m + 1, m + 1):
+    ``L``'s new row ``[l_row, √(kjj − |l_row|²)]``; ``L_M``'s ``[r, √(|v|² + s² − |r|²)]`` with
+    ``r = L_M⁻¹ L⁻¹ K_uf v`` (``K_uf`` (m, w), ``v`` (w,) from :func:`insertion_row`: ``M`` gains
+    the column ``[L⁻¹ K_uf v; |v|² + s²]``). ``scratch`` (m,). Returns False
+    if a Schur complement is not positive (the outputs are then undefined)."""
+    m, w = L.shape[0], v.shape[0]
+    for r in range(m):
+        acc = 0.0
+        for i in range(w):
+            acc += Kuf[r, i] * v[i]
+        scratch[r] = acc
+    if m and not (trsv_lower(L, scratch, scratch) and trsv_lower(LM, scratch, scratch)):
+        return False
+    d_lm = noise_var
+    for i in range(w):
+        d_lm += v[i] * v[i]
+    d_l = kjj
+    for r in range(m):
+        d_lm -= scratch[r] * scratch[r]
+        d_l -= l_row[r] * l_row[r]
+    if not (d_lm > 0.0 and d_l > 0.0):
+        return False
+    for r in range(m):
+        for c in range(m):
+            L_out[r, c] = L[r, c]
+            LM_out[r, c] = LM[r, c]
+        L_out[r, m] = LM_out[r, m] = 0.0
+        L_out[m, r] = l_row[r]
+        LM_out[m, r] = scratch[r]
+    L_out[m, m] = math.sqrt(d_l)
+    LM_out[m, m] = math.sqrt(d_lm)
+    return True
+
+
 def _warm_up() -> None:
     """Call every kernel once: a cached kernel's first call still costs 0.1–0.4 ms (the
     dispatcher's set-up), which must not land in a control step."""
@@ -221,6 +296,10 @@ def _warm_up() -> None:
     window_entry(one, 1.0, mat, one, 1.0, one, mat, mat, one, np.zeros((1, 1)), np.zeros((1, 1)),
                  np.zeros(1), valid, 0, False, np.empty(1), np.empty(1), np.empty((1, 1)),
                  np.empty(1))
+    insertion_row(one, mat, one, 1.0, np.ones(1, dtype=np.bool_), mat, one, mat, 1.0, one, one,
+                  np.empty(1), np.empty(1), np.empty(2), np.empty(1))
+    appended_factors(mat, mat, one, 2.0, mat, one, 1.0, np.empty((2, 2)), np.empty((2, 2)),
+                     np.empty(1))
 
 
 _warm_up()

@@ -9,19 +9,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled import window_entry
-from .kernel import rbf_point
-from .linalg import CholeskyError, chol_append, chol_delete, solve_lower, solve_lower_t
-from .online_state import OnlineState, drain, refactor, refactor_work, refresh_alpha
+from .compiled import appended_factors, insertion_row, window_entry
+from .linalg import CholeskyError, chol_delete, solve_lower
+from .online_state import OnlineState, refactor, refactor_work, refresh_alpha
 from .options import MIN_COND_VAR
 from .selection import deletion_scores
 
 __all__ = [
     "Pushed",
     "active_deletion_scores",
+    "insertion_due",
+    "insertion_work",
     "online_add",
-    "online_finish_work",
-    "online_step",
 ]
 
 
@@ -45,32 +44,24 @@ def _insert_work(
     cond = kjj - float(l_row @ l_row)
     if not cond > min_cond_var * sf2:
         return False
-    kW = rbf_point(x, st.Xw, st.lengthscales, sf2)
-    kW[~st.valid] = 0.0
+    w = len(st.yw)
+    kW, v, scratch, b = np.empty(w), np.empty(w), np.empty(m), np.empty(m + 1)
     Kuf = st.Kbuf[:m]
-    v = kW - solve_lower_t(st.L, l_row) @ Kuf if m else kW.copy()
-    v /= math.sqrt(cond)
+    if not insertion_row(x, st.Xw, 1.0 / st.lengthscales, sf2, st.valid, st.L, l_row, Kuf, cond,
+                         st.yw, st.b, kW, v, b, scratch):
+        raise CholeskyError("triangular solve failed (a zero on the diagonal)")
+    # the grown arrays are made here and committed in the next stage, to even out the stages
+    Xa, ya, ids = np.vstack([st.Xa, x]), np.append(st.ya, y), np.append(st.ids, np.int64(idx))
     yield
-    try:
-        LM = chol_append(st.LM, solve_lower(st.L, Kuf @ v), float(v @ v) + sn2)
-        L = chol_append(st.L, kI, kjj, l_row)
-    except CholeskyError:
+    L, LM = np.empty((m + 1, m + 1)), np.empty((m + 1, m + 1))
+    if not appended_factors(st.L, st.LM, l_row, kjj, Kuf, v, sn2, L, LM, scratch):
         yield from refactor_work(st, None, chunk, extra=(x, y, idx))
         return True
-    st.L, st.LM = L, LM
-    st.b = np.append(st.b, kW @ st.yw)
     if m == len(st.Kbuf):
         st.Kbuf = np.vstack([st.Kbuf, np.zeros_like(st.Kbuf)])
     st.Kbuf[m] = kW
-    _append_point(st, x, y, idx)
+    st.L, st.LM, st.b, st.Xa, st.ya, st.ids = L, LM, b, Xa, ya, ids
     return True
-
-
-def _append_point(st: OnlineState, x: np.ndarray, y: float, idx: int) -> None:
-    """Append input, target and global index of a new active point."""
-    st.Xa = np.concatenate([st.Xa, x[None, :]])
-    st.ya = np.append(st.ya, y)
-    st.ids = np.append(st.ids, np.int64(idx))
 
 
 def _delete_work(st: OnlineState) -> Generator[None, None, None]:
@@ -107,13 +98,13 @@ class Pushed(NamedTuple):
 
 
 def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
-    """First part of :func:`online_step`: the point's prediction error under the current model
+    """An online update's first part: the point's prediction error under the current model
     and its entry into the window, where the oldest point leaves it once the window is full.
     ``M`` gains ``v vᵀ`` and loses ``v_old v_oldᵀ`` (``v = L⁻¹ k``, ``k = k_I(x)``): a
     rank-one update then downdate of ``L_M``, O(m²) each, and ``b`` changes likewise, all in
     one compiled call (:func:`~gp_ctc.gp.compiled.window_entry`). A downdate that fails (it
-    lost its digits) rebuilds the factors. ``alpha`` is left stale until
-    :func:`online_finish_work` (which recomputes it)."""
+    lost its digits) rebuilds the factors. ``alpha`` is left stale (the caller refreshes it
+    after :func:`insertion_due`)."""
     slot, m = st.head, len(st.ya)
     k, v = np.empty(m), np.empty(m)
     LM, b = np.empty((m, m)), np.empty(m)
@@ -130,76 +121,47 @@ def online_add(st: OnlineState, x: np.ndarray, y: float, idx: int) -> Pushed:
     return Pushed(x, y, k, err, idx, v if m and ok else None, st.L)
 
 
-def online_finish_work(
-    st: OnlineState,
-    pushed: Pushed,
-    budget: int,
-    threshold: float,
-    min_cond_var: float = MIN_COND_VAR,
-    novelty: float = 0.0,
-    chunk: int | None = None,
-) -> Generator[None, None, bool]:
-    """Second part of :func:`online_step` (after :func:`online_add`), in stages: a generator
-    returning whether the point was inserted into the active set (a deletion follows above
-    ``budget``):
-    the decision; the insertion, if any, in two stages of its own; the deletion above
-    ``budget``, if any, in two more (an insertion that needs a refactorisation does it in stages
-    of ``chunk`` window points). Between stages the state is a consistent model."""
+def insertion_due(st: OnlineState, pushed: Pushed, threshold: float,
+                  novelty: float = 0.0) -> np.ndarray | None:
+    """The active-set decision on a point that :func:`online_add` put in the window: its
+    ``l_row = L⁻¹ k_I(x)`` if it is to be inserted (:func:`insertion_work`), else None.
+
+    A point is inserted when the set is empty or ``|y − μ(x)| > threshold · √noise_var`` (the
+    ME criterion, eq. 27), or, with ``novelty > 0``, when its conditional prior variance given
+    the active set exceeds ``novelty · signal_var`` (the set no longer covers where the data
+    are). ``alpha`` is left as it was (stale after :func:`online_add`): the caller refreshes
+    it (:func:`~gp_ctc.gp.online_state.refresh_alpha`)."""
     x, y, k, err, idx, l_row, L = pushed
-    inserted = False
     if l_row is None or L is not st.L:
         l_row = solve_lower(st.L, k) if len(k) else None
     novel = novelty > 0.0 and l_row is not None and (
         _conditional_var(st, l_row) > novelty * st.signal_var)
-    if novel or err > threshold * math.sqrt(st.noise_var):
-        l_row = solve_lower(st.L, k) if l_row is None else l_row
-        refresh_alpha(st)  # a consistent model until the insertion's stages
+    if not (novel or err > threshold * math.sqrt(st.noise_var)):
+        return None
+    return solve_lower(st.L, k) if l_row is None else l_row
+
+
+def insertion_work(
+    st: OnlineState,
+    pushed: Pushed,
+    l_row: np.ndarray,
+    budget: int,
+    min_cond_var: float = MIN_COND_VAR,
+    chunk: int | None = None,
+) -> Generator[None, None, bool]:
+    """The insertion :func:`insertion_due` decided, in stages (two; a refactorisation that an
+    insertion needs in stages of ``chunk`` window points), then above ``budget`` the deletion
+    of the active point with the smallest eq.-28 score (two more): a generator returning
+    whether the point was inserted (redundant points are not). ``alpha`` must be fresh when it
+    starts; between stages the state is a consistent model."""
+    x, y, k, _, idx, _, _ = pushed
+    inserted = yield from _insert_work(st, x, y, k, l_row, idx, min_cond_var, chunk)
+    if inserted and len(st.ya) > budget:
+        refresh_alpha(st)
         yield
-        inserted = yield from _insert_work(st, x, y, k, l_row, idx, min_cond_var, chunk)
-        if inserted and len(st.ya) > budget:
-            refresh_alpha(st)
-            yield
-            yield from _delete_work(st)
+        yield from _delete_work(st)
     refresh_alpha(st)
     return inserted
-
-
-def online_step(
-    st: OnlineState,
-    x: np.ndarray,
-    y: float,
-    idx: int,
-    budget: int,
-    threshold: float,
-    min_cond_var: float = MIN_COND_VAR,
-    novelty: float = 0.0,
-) -> bool:
-    """One online update (:func:`online_add`, then :func:`online_finish_work`); returns
-    whether ``x`` became active.
-
-    The point enters the window; it is inserted when the set is empty or
-    ``|y - mu(x)| > threshold * sqrt(noise_var)`` (the ME criterion, eq. 27), or, with
-    ``novelty > 0``, when its conditional prior variance given the active set exceeds
-    ``novelty * signal_var`` (the active set no longer covers where the data are); redundant
-    points are never inserted. If the set then exceeds ``budget`` the point with the smallest
-    eq.-28 score is deleted.
-
-    Args:
-        st: State, modified in place.
-        x: Input, shape (d,).
-        y: Target.
-        idx: Global index recorded for the point if it becomes active.
-        budget: Maximum number of active points.
-        threshold: Insertion threshold in units of the noise standard deviation.
-        min_cond_var: Relative floor on the conditional prior variance for insertion.
-        novelty: Relative conditional variance above which a point is inserted whatever its
-            error (0 disables this test).
-
-    Returns:
-        True if the point was inserted.
-    """
-    pushed = online_add(st, x, y, idx)
-    return drain(online_finish_work(st, pushed, budget, threshold, min_cond_var, novelty))
 
 
 def _conditional_var(st: OnlineState, l_row: np.ndarray) -> float:

@@ -68,8 +68,10 @@ class OnlineState:
     count: int = 0  # filled slots
 
 
-def empty_state(d: int, params: dict, window: int) -> OnlineState:
-    """State with no active points and an empty window of capacity ``window``."""
+def empty_state(d: int, params: dict, window: int, capacity: int = 1) -> OnlineState:
+    """State with no active points and an empty window of capacity ``window``; room for
+    ``capacity`` active points' kernel rows before the buffer grows (a growth inside a control
+    step copies it)."""
     return OnlineState(
         np.asarray(params["lengthscales"], float).copy(),
         float(params["signal_var"]),
@@ -82,7 +84,7 @@ def empty_state(d: int, params: dict, window: int) -> OnlineState:
         np.zeros((0, 0)),
         np.zeros(0),
         np.zeros(0),
-        np.zeros((1, window)),
+        np.zeros((max(int(capacity), 1), window)),
         np.zeros((window, d)),
         np.zeros(window),
         np.zeros(window, bool),

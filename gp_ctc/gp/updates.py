@@ -14,8 +14,8 @@ from . import hyper
 from ._checks import check_point
 from .background import ReoptimizeJob, ReoptimizeStats
 from .fitting import search_bounds
-from .online import online_add, online_finish_work
-from .online_state import empty_state, refactor, refactor_work, state_from_data
+from .online import Pushed, insertion_due, insertion_work, online_add
+from .online_state import empty_state, refactor, refactor_work, refresh_alpha, state_from_data
 
 __all__ = ["REFACTOR_CHUNK", "UPDATE_STAGES", "OnlineUpdates"]
 
@@ -74,10 +74,17 @@ class OnlineUpdates:
         self.finish_update()
         if self._online is None:
             self._start_online()
-        self._work = self._update_work(x, y, self._n_seen, staged=not finish)
+        st, opts = self._online, self.online
+        pushed = online_add(st, x, y, self._n_seen)  # the first stage, without generators
         self._n_seen += 1
         self._n_updates += 1
-        return self.finish_update(None if finish else 1)
+        self._predictor = None
+        l_row = insertion_due(st, pushed, opts.insert_threshold, opts.novelty_threshold)
+        refresh_alpha(st)
+        if l_row is None and not self._reoptimize_due() and not self._scheduled(opts.refactor_every):
+            return False  # an ordinary update: nothing left to do
+        self._work = self._later_work(pushed, l_row, staged=not finish)
+        return self.finish_update(None if finish else 0)
 
     def start_online(self, d: int) -> None:
         """Set up the online state now, for inputs of size ``d``, so that the first
@@ -116,14 +123,16 @@ class OnlineUpdates:
         """Whether an ``update(x, y, finish=False)`` has stages left."""
         return self._work is not None
 
-    def _update_work(self, x: np.ndarray, y: float, idx: int,
-                     staged: bool) -> Generator[None, None, bool]:
-        """The stages of one update; returns whether the point was inserted."""
+    def _later_work(self, pushed: Pushed, l_row: np.ndarray | None,
+                    staged: bool) -> Generator[None, None, bool]:
+        """An update's stages after the first: the insertion (and deletion) if one was decided,
+        a re-optimisation's work when due, a periodic refactorisation; returns whether the
+        point was inserted."""
         st, opts = self._online, self.online
-        pushed = online_add(st, x, y, idx)
-        budget = opts.window if self.n_active is None else self.n_active
-        inserted = yield from online_finish_work(st, pushed, budget, opts.insert_threshold,
-                                                 opts.min_cond_var, opts.novelty_threshold,
+        inserted = False
+        if l_row is not None:
+            budget = opts.window if self.n_active is None else self.n_active
+            inserted = yield from insertion_work(st, pushed, l_row, budget, opts.min_cond_var,
                                                  REFACTOR_CHUNK if staged else None)
         rebuilt = (yield from self._reoptimize_work(staged)) if self._reoptimize_due() else False
         if not rebuilt and self._scheduled(opts.refactor_every):
@@ -155,7 +164,8 @@ class OnlineUpdates:
         else:
             self.params_ = hyper.default_params(self.d_)
             self._auto_params = True
-        self._online = empty_state(self.d_, self.params_, window)
+        budget = window if self.n_active is None else self.n_active
+        self._online = empty_state(self.d_, self.params_, window, capacity=budget + 1)
 
     def _reoptimize_due(self) -> bool:
         """Whether :meth:`_reoptimize_work` has anything to do on this update (a cheap test that

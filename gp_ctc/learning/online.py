@@ -68,7 +68,7 @@ class _OnlineLearner:
         sample = self._sample(k, m)
         if sample is not None:
             q, dq, ddq, tau = sample
-            y = tau - self.nominal.inverse_dynamics(q, dq, ddq)  # what the robot measures
+            y = tau - self.nominal.inverse_dynamics_step(q, dq, ddq)  # what the robot measures
             self.updates += 1
             if not self.spread:
                 self.inserted += self.residual.update(q, dq, ddq, y)

@@ -8,6 +8,7 @@ from scipy.linalg import solve_discrete_are
 from scipy.signal import savgol_coeffs, savgol_filter
 
 from ..errors import InputError
+from .filter_kernels import kalman_step, savgol_point
 
 __all__ = [
     "DEFAULT_HALF_WINDOW",
@@ -76,10 +77,9 @@ class KalmanStateEstimator:
         Returns:
             (q̂ [rad], q̂̇ [rad/s]), each (nv,), fresh arrays.
         """
-        x = self.F @ self.x
-        x += self.gain[:, None] * (q_measured - x[0])
-        self.x = x
-        return x[0].copy(), x[1].copy()
+        q, dq = np.empty(self.nv), np.empty(self.nv)
+        kalman_step(self.F, self.gain, self.x, q_measured, q, dq)  # one compiled call
+        return q, dq
 
 
 def _check_window(half_window: int, dt: float) -> None:
@@ -129,9 +129,9 @@ class FixedLagSmoother:
         self._count += 1
         if not estimate or self._count < width:
             return None
-        first = slot + 1  # the oldest of the last ``width`` samples
-        q, dq, ddq = self.coeffs @ self._q[first : first + width]
-        return q, dq, ddq, self.coeffs[0] @ self._tau[first : first + width]
+        out = np.empty((4, self.nv))
+        savgol_point(self.coeffs, self._q, self._tau, slot + 1, out)  # from the oldest sample
+        return out[0], out[1], out[2], out[3]
 
     @property
     def count(self) -> int:

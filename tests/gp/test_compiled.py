@@ -1,5 +1,5 @@
 """The compiled kernels against dense NumPy / SciPy references: triangular solves, rank-one
-Cholesky up- and downdates, the online window's entry, the stacked means and the one-point
+Cholesky up- and downdates, the online window's entry and an insertion, the stacked means and the one-point
 features."""
 
 from __future__ import annotations
@@ -11,7 +11,9 @@ import pytest
 from scipy.linalg import solve_triangular
 
 from gp_ctc.gp.compiled import (
+    appended_factors,
     chol_rank1_inplace,
+    insertion_row,
     periodic_features,
     rbf_column,
     solve_factored,
@@ -134,6 +136,54 @@ def test_window_entry_without_active_points_only_fills_the_window():
                            1, False, np.zeros(0), np.zeros(0), empty, np.zeros(0))
     assert ok and math.isinf(err)
     assert Xw[1].tolist() == [1.0, 2.0] and yw[1] == 3.0 and valid.tolist() == [False, True, False, False]
+
+
+def _rbf(A: np.ndarray, B: np.ndarray, ls: np.ndarray, sf2: float) -> np.ndarray:
+    return sf2 * np.exp(-0.5 * ((((A[:, None] - B[None]) / ls) ** 2).sum(-1)))
+
+
+@pytest.mark.parametrize("m", [0, 1, 8])
+def test_an_insertion_gives_the_factors_of_the_grown_active_set(m):
+    """insertion_row + appended_factors against the dense definition after the insertion of x
+    (and b' = [b, k(x, W)·y_W]):
+    L' = chol(K_{I+x} + jitter), V' = L'⁻¹ K_{I+x, W} (0 at invalid window slots),
+    L_M' = chol(V' V'ᵀ + s² I), and the new row of V' itself."""
+    rng = np.random.default_rng(7)
+    d, w, ls, sf2, sn2, jitter = 2, 12, np.array([0.9, 1.4]), 1.3, 0.05, 1e-8
+    Xa, Xw, x = rng.normal(size=(m, d)), rng.normal(size=(w, d)), rng.normal(size=d)
+    valid = np.ones(w, dtype=bool)
+    valid[[3, 9]] = False
+
+    def factors(X):
+        L = np.linalg.cholesky(_rbf(X, X, ls, sf2) + jitter * np.eye(len(X)))
+        Kuf = _rbf(X, Xw, ls, sf2) * valid
+        V = solve_triangular(L, Kuf, lower=True)
+        return L, np.linalg.cholesky(V @ V.T + sn2 * np.eye(len(X))), Kuf, V
+
+    L, LM, Kuf, _ = factors(Xa)
+    l_row = solve_triangular(L, _rbf(Xa, x[None], ls, sf2)[:, 0], lower=True) if m else np.zeros(0)
+    kjj = sf2 + jitter
+    cond = kjj - l_row @ l_row
+    yw, b = rng.normal(size=w), Kuf @ rng.normal(size=w)
+    kW, v, scratch, b_out = np.empty(w), np.empty(w), np.empty(m), np.empty(m + 1)
+    assert insertion_row(x, Xw, 1.0 / ls, sf2, valid, L, l_row, Kuf, cond, yw, b, kW, v, b_out,
+                         scratch)
+    L_out, LM_out = np.empty((m + 1, m + 1)), np.empty((m + 1, m + 1))
+    assert appended_factors(L, LM, l_row, kjj, Kuf, v, sn2, L_out, LM_out, scratch)
+    L_want, LM_want, _, V_want = factors(np.vstack([Xa, x]))
+    np.testing.assert_allclose(kW, _rbf(x[None], Xw, ls, sf2)[0] * valid, rtol=1e-13)
+    np.testing.assert_allclose(v, V_want[m], rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(b_out, np.append(b, kW @ yw), rtol=1e-13)
+    np.testing.assert_allclose(L_out, L_want, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(LM_out, LM_want, rtol=1e-9, atol=1e-11)
+
+
+def test_an_appended_factor_that_is_not_positive_definite_is_reported():
+    """A Schur complement ≤ 0 (here the new L row longer than kjj allows) returns False."""
+    L = _factor(3)
+    ok = appended_factors(L, L, np.full(3, 2.0), 1.0, np.zeros((3, 4)), np.zeros(4), 0.1,
+                          np.empty((4, 4)), np.empty((4, 4)), np.empty(3))
+    assert not ok
 
 
 def test_stacked_means_equal_the_kernel_sums():

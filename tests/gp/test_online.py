@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gp_reference import dense_kernel, smooth_data
 
-from gp_ctc.gp import OnlineOptions, SparseGP, online
+from gp_ctc.gp import OnlineOptions, SparseGP, online, online_state
 from gp_ctc.gp.linalg import CholeskyError
 from gp_ctc.gp.online import active_deletion_scores
 from gp_ctc.gp.posterior import build_posterior, predict_posterior
@@ -237,9 +237,9 @@ def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_tr
     st = gp._online
     new = {"lengthscales": np.array([0.7, 0.4]), "signal_var": 1.3, "noise_var": 0.02}
     whole = copy.deepcopy(st)
-    online.refactor(whole, new)
+    online_state.refactor(whole, new)
     before = copy.deepcopy(st)
-    work = online.refactor_work(st, new, chunk=25)
+    work = online_state.refactor_work(st, new, chunk=25)
     stages = 0
     for _ in work:
         stages += 1
@@ -251,7 +251,7 @@ def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_tr
     assert st.signal_var == 1.3 and st.noise_var == 0.02
     bad = copy.deepcopy(before)
     with pytest.raises(CholeskyError):
-        online.drain(online.refactor_work(bad, {**new, "signal_var": float("nan")}, chunk=25))
+        online_state.drain(online_state.refactor_work(bad, {**new, "signal_var": float("nan")}, chunk=25))
     for name in ("L", "LM", "b", "alpha", "Kbuf", "lengthscales"):
         np.testing.assert_array_equal(getattr(bad, name), getattr(before, name))
     assert bad.signal_var == before.signal_var
