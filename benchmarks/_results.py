@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from gp_ctc.files import write_text_atomic
 
-__all__ = ["RESULTS_PATH", "fmt_values", "machine_line", "write_section"]
+__all__ = ["RESULTS_PATH", "State", "fmt_values", "machine_line", "write_section"]
 
 RESULTS_PATH = Path(__file__).with_name("RESULTS.md")
 _HEADER = (
@@ -47,3 +48,22 @@ def write_section(name: str, markdown: str, path: Path = RESULTS_PATH) -> None:
     pattern = re.compile(re.escape(begin) + r".*?" + re.escape(end), re.S)
     text = pattern.sub(lambda _: block, text) if pattern.search(text) else f"{text.rstrip()}\n\n{block}\n"
     write_text_atomic(path, text)
+
+
+class State:
+    """A long study's finished runs by key, in a JSON file written whole (atomically) after
+    each run, so that an interrupted study resumes where it stopped."""
+
+    def __init__(self, path: Path, fresh: bool) -> None:
+        self.path = path
+        self.runs: dict = {}
+        if path.exists() and not fresh:
+            self.runs = json.loads(path.read_text())
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+    def get(self, key: str):
+        return self.runs.get(key)
+
+    def put(self, key: str, value) -> None:
+        self.runs[key] = value
+        write_text_atomic(self.path, json.dumps(self.runs, indent=1) + "\n")

@@ -23,7 +23,6 @@ cores, and a re-run, in this session or a later one, finishes only what is missi
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 import time
@@ -33,10 +32,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _results import machine_line, write_section  # noqa: E402
+from _results import State, machine_line, write_section  # noqa: E402
 
 from gp_ctc.arms.sources import EXAMPLE_ARMS  # noqa: E402
-from gp_ctc.files import write_text_atomic  # noqa: E402
 from gp_ctc.learning import offline as _offline  # noqa: E402
 from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
 
@@ -82,19 +80,6 @@ def run_one(arm: str, seed: int, m: int, variant: str, work: Path) -> dict:
             "coverage": gp["test_coverage_2sigma"], "bound": gp["error_bound"],
             "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
             "realtime_factor": metrics["timing"]["realtime_factor"]}
-
-
-class State:
-    """Finished runs by key ``arm/seed/variant``, in a JSON file written whole after each run."""
-
-    def __init__(self, path: Path, fresh: bool) -> None:
-        self.path = path
-        self.runs: dict = {} if fresh or not path.exists() else json.loads(path.read_text())
-        path.parent.mkdir(parents=True, exist_ok=True)
-
-    def put(self, key: str, value: dict) -> None:
-        self.runs[key] = value
-        write_text_atomic(self.path, json.dumps(self.runs, indent=1) + "\n")
 
 
 # ---------------------------------------------------------------------- markdown

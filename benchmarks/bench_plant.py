@@ -45,11 +45,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _results import RESULTS_PATH, machine_line, write_section  # noqa: E402
+from _results import RESULTS_PATH, State, machine_line, write_section  # noqa: E402
 from _results import fmt_values as _fmt  # noqa: E402
 
 from gp_ctc.arms.pairs import load_arm_pair  # noqa: E402
-from gp_ctc.files import write_text_atomic  # noqa: E402
 from gp_ctc.learning import offline as _offline  # noqa: E402
 from gp_ctc.learning.options import LearningOptions  # noqa: E402
 from gp_ctc.learning.rigid_body_mean import RigidBodyMean  # noqa: E402
@@ -178,22 +177,6 @@ def run_fl(robot: str, plant: str, m: int, quick: bool, work: Path) -> dict:
 
 
 # ---------------------------------------------------------------------- state and driver
-class State:
-    """Finished runs, by key, in a JSON file written whole after each run."""
-
-    def __init__(self, path: Path, fresh: bool) -> None:
-        self.path = path
-        self.runs: dict = {}
-        if path.exists() and not fresh:
-            self.runs = json.loads(path.read_text())
-        path.parent.mkdir(parents=True, exist_ok=True)
-
-    def get(self, key: str):
-        return self.runs.get(key)
-
-    def put(self, key: str, value) -> None:
-        self.runs[key] = value
-        write_text_atomic(self.path, json.dumps(self.runs, indent=1) + "\n")
 
 
 def _attempt(state: State, key: str, fn, *args) -> None:
