@@ -45,7 +45,9 @@ class _OnlineLearner:
     control step does ⌈backlog / online_update_every⌉ items, the backlog counting the updates
     not yet started at the mean number of items an update has taken so far: the work of one
     sample is spread over the steps until the next, and an occasional long update (a refactorisation)
-    spills over into the next period instead of stalling one step. The order of the work, and
+    spills over into the next period instead of stalling one step. The step that forms a sample
+    (smoothing, the nominal RNEA, the features) does no work item: its updates start at the
+    next step. The order of the work, and
     so the models, depend only on the step count, never on the clock. The GPs end up the same
     (up to rounding); each joint learns a sample a few steps later.
     """
@@ -76,6 +78,8 @@ class _OnlineLearner:
                 return
             x, targets = self.residual.learning_sample(q, dq, ddq, y)
             self._queue.extend((j, (x, targets[j])) for j in range(len(y)))
+            self.step_items.append(0)  # forming the sample is this step's learning work
+            return
         items = 0
         if self.spread:
             items = -(-self._backlog() // self.opts.online_update_every)  # ceil
