@@ -100,10 +100,10 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
                   extra: tuple[np.ndarray, float, int] | None = None) -> Generator[None, None, None]:
     """:func:`refactor` as a sequence of stages (a generator: one stage per ``next``).
 
-    With ``chunk`` the kernel between the active set and the window is computed ``chunk``
-    window points per stage (after a first stage for ``K_I`` and its factor, before two last
-    ones: ``M`` and its factor; ``L_A``, ``b`` and ``alpha``); None does everything in one
-    stage. The state is only
+    With ``chunk`` the kernel between the active set and the window, and its share of
+    ``M = V Vᵀ + s² I``, is computed ``chunk`` window points per stage (after a first stage for
+    ``K_I`` and its factor, before two last ones: the factor of ``M``; ``L_A``, ``b`` and
+    ``alpha``); None does everything in one stage. The state is only
     written in the last stage, so in between it is the old, consistent model, and a
     factorisation that fails (``CholeskyError``) leaves it unchanged. Nothing else may change
     the state until the generator is exhausted. ``extra = (x, y, idx)`` makes a new (windowed)
@@ -128,17 +128,17 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
     L, jitter = safe_cholesky(rbf(Xa, Xa, ls, sf2))
     cols = np.flatnonzero(st.valid)
     step = len(cols) if chunk is None else max(1, int(chunk))
-    V = np.empty((m, len(cols)))
+    M = np.zeros((m, m))
+    M[np.diag_indices_from(M)] = sn2
     for start in range(0, len(cols), step):
         if chunk is not None:
             yield
         part = cols[start : start + step]
         Kbuf[:m, part] = Kuf = rbf(Xa, st.Xw[part], ls, sf2)
-        V[:, start : start + step] = solve_lower(L, Kuf)
+        V = solve_lower(L, Kuf)
+        M += V @ V.T  # M = V Vᵀ + s² I, accumulated chunk by chunk
     if chunk is not None:
         yield
-    M = V @ V.T
-    M[np.diag_indices_from(M)] += sn2
     LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")
     if chunk is not None:
         yield

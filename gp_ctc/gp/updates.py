@@ -26,9 +26,9 @@ in one (:func:`~gp_ctc.gp.online.online_add`, one compiled call for the O(m²) f
 insertion, a deletion, a re-optimisation's submission and each :data:`REFACTOR_CHUNK` window
 points of a refactorisation add one or two each."""
 
-REFACTOR_CHUNK = 50
-"""Window points per stage of a staged refactorisation (the kernel block and its triangular
-solve, ~40 µs for 50 active points of 8 inputs)."""
+REFACTOR_CHUNK = 25
+"""Window points per stage of a staged refactorisation (the kernel block, its triangular solve
+and its share of M: ~60 µs in the control loop for 50 active points of 8 inputs)."""
 
 
 class OnlineUpdates:
@@ -198,6 +198,8 @@ class OnlineUpdates:
             refactor(st, params)
             rebuilt = True
         if reopt.mode != "inline" and job is not None:
+            if staged:
+                yield  # sending the job to the worker (pickling the window) in a stage of its own
             reopt.submit(self._n_updates, job)
             rebuilt = (yield from self._apply_due_work(staged)) or rebuilt  # delay 0
         return rebuilt

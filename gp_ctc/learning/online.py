@@ -25,10 +25,18 @@ from .offline import gp_block
 from .options import LearningOptions, residual_prior
 from .residual import GPResidual
 
-__all__ = ["SPREADS", "online_result"]
+__all__ = ["SPREADS", "SPREAD_PERIODS", "online_result"]
 
 SPREADS = ("off", "joints", "stages")
 """Values of ``LearningOptions.online_spread``."""
+
+SPREAD_PERIODS = 4
+"""Spread learning work: the backlog is cleared over this many sampling periods
+(``online_update_every`` steps each). One work item per step is then enough until the backlog
+exceeds 4 × 5 = 20 items (a refactorisation in 19 stages with the next samples queued behind
+it), and a backlog that outgrows the horizon still gets ever more items per step, so it stays
+bounded. With one period (the first version) the samples that queue behind a refactorisation
+were worked off two items a step, and those steps were the p99 of the re-optimising run."""
 
 
 class _OnlineLearner:
@@ -41,13 +49,14 @@ class _OnlineLearner:
     With ``spread`` (``joints`` or ``stages``) the learning work is a queue of items, one
     joint's whole GP update (``joints``) or one stage of it (``stages``: the window update with
     the active-set decision, and when they occur an insertion, a deletion, a re-optimisation's
-    submission, a refactorisation in chunks; ``SparseGP.update``). Each
-    control step does ⌈backlog / online_update_every⌉ items, the backlog counting the updates
+    submission, a refactorisation in chunks; ``SparseGP.update``). Each control step does
+    ⌈backlog / (SPREAD_PERIODS · online_update_every)⌉ items, the backlog counting the updates
     not yet started at the mean number of items an update has taken so far: the work of one
-    sample is spread over the steps until the next, and an occasional long update (a refactorisation)
-    spills over into the next period instead of stalling one step. The step that forms a sample
-    (smoothing, the nominal RNEA, the features) does no work item: its updates start at the
-    next step. The order of the work, and
+    sample is spread over the steps after it, and an occasional long update (a
+    refactorisation) spills over into the next periods instead of stalling one step. The step
+    that forms a sample
+    (smoothing, the nominal RNEA, the features) does only the work left from earlier samples:
+    its own updates start at the next step. The order of the work, and
     so the models, depend only on the step count, never on the clock. The GPs end up the same
     (up to rounding); each joint learns a sample a few steps later.
     """
@@ -77,15 +86,15 @@ class _OnlineLearner:
                 self.step_items.append(1)
                 return
             x, targets = self.residual.learning_sample(q, dq, ddq, y)
-            self._queue.extend((j, (x, targets[j])) for j in range(len(y)))
-            self.step_items.append(0)  # forming the sample is this step's learning work
-            return
+            sample = [(j, (x, targets[j])) for j in range(len(y))]
         items = 0
-        if self.spread:
-            items = -(-self._backlog() // self.opts.online_update_every)  # ceil
+        if self.spread:  # the work of earlier samples: this step's own starts at the next step
+            items = -(-self._backlog() // (SPREAD_PERIODS * self.opts.online_update_every))
             for _ in range(items):
                 self._do_item()
             self.most_items = max(self.most_items, items)
+            if sample is not None:
+                self._queue.extend(sample)
         self.step_items.append(items)
 
     def _sample(self, k: int, m: Measurement) -> tuple | None:

@@ -12,7 +12,7 @@ from gp_ctc.arms.pairs import load_arm_pair
 from gp_ctc.errors import InputError
 from gp_ctc.gp import OnlineOptions
 from gp_ctc.gp import worker as wk
-from gp_ctc.learning.online import _OnlineLearner
+from gp_ctc.learning.online import SPREAD_PERIODS, _OnlineLearner
 from gp_ctc.learning.options import LearningOptions, residual_prior
 from gp_ctc.learning.residual import GPResidual
 from gp_ctc.scenarios import RunConfig, run_scenario
@@ -113,10 +113,11 @@ class _CountingResidual:
 
 @pytest.mark.parametrize("spread", ["joints", "stages"])
 def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, spread):
-    """Spread, each control step does ⌈backlog / every⌉ work items (a joint's update, or one
-    stage of it). Here (random targets, a small budget) nearly every sample is inserted and
-    another point deleted, ~6 stages per update: twelve items every five steps, done two to
-    four per step, never all in one; the backlog stays within two samples; and the GPs equal, up
+    """Spread, each control step does ⌈backlog / (SPREAD_PERIODS · every)⌉ work items (a joint's
+    update, or one stage of it). Here (random targets, a small budget) nearly every sample is
+    inserted and another point deleted, ~6 stages per update: twelve items every five steps,
+    done two to four per step, never all in one; the backlog stays within SPREAD_PERIODS + 1
+    samples (the horizon it is cleared over, and the sample coming); and the GPs equal, up
     to rounding, those of the learner that does everything in the sample's step (the same
     updates in the same order, only later)."""
     opts = LearningOptions()
@@ -139,7 +140,7 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
         busy_steps += done == 4
         longest = max(longest, len(spreading._queue))
     spreading.flush()
-    assert longest <= 2 * 2  # the backlog stays within two samples' updates
+    assert longest <= 2 * (SPREAD_PERIODS + 1)  # two joints' updates per sample
     staged = [c for c in counting.calls if c[0] == "finish"]
     assert (len(staged) > 0) == (spread == "stages")  # insertions and deletions in stages
     assert spreading.updates == plain.updates == 80 and spreading.inserted == plain.inserted > 0
