@@ -181,8 +181,9 @@ def main() -> None:
         "control law does not use it).\n\n"
         f"{learning_table(results)}\n\n### The online loop's step time\n\n{loop_table(results)}\n\n"
         f"Load average before the timed runs: {LOAD_BEFORE}; docs/gp-notes.md has the step-time "
-        "analysis (an ordinary online update of one joint is one stage: a compiled call for the "
-        "window's O(m²) factor work and ~25 Python-level calls, ~100 µs in the loop)."
+        "analysis (rounds 5–6: an ordinary online update of one joint is one work item, a compiled "
+        "call for the window's O(m²) factor work; an insertion two more, a re-optimisation's "
+        "refactorisation one per 25 window points; at most one item per step until 20 wait)."
         f"\n\n### Estimation errors\n\n{estimator_table(results)}\n\n"
         f"### Logs, `gp-ctc fit`, `--residual`\n\n{flow}\n"
     )
