@@ -53,6 +53,7 @@ the largest and the most state-dependent (gravity of the whole arm)."""
 N_TRAIN, N_TEST = 3500, 1000
 ADAM_STEPS, ADAM_LR = 200, 0.1
 PEERS = ("sparse", "sparse-dtc", "gpytorch", "exact")
+SYNTHETIC_M = 50
 
 
 # ---------------------------------------------------------------------- data
@@ -78,6 +79,16 @@ def panda_data(seed: int = 0, n_train: int = N_TRAIN, n_test: int = N_TEST):
     mx, sx = X.mean(0), X.std(0)
     my, sy = Y.mean(0), Y.std(0)
     return (X - mx) / sx, (Y - my) / sy, (Xs - mx) / sx, (Ts - my) / sy
+
+
+def synthetic_data(n_train: int = 10000, n_test: int = 2000):
+    """``bench_gp.py``'s synthetic problem (d = 6, noise std 0.1): training inputs and noisy
+    targets, test inputs and noise-free targets."""
+    from bench_gp import make_data, target
+
+    X, y = make_data(n_train, 0)
+    Xs, _ = make_data(n_test, 12345)
+    return X, y, Xs, target(Xs)
 
 
 def smse(pred: np.ndarray, y: np.ndarray) -> float:
@@ -153,9 +164,8 @@ def fit_exact(X, y, Xs, ys) -> dict:
     return {"fit_s": time.perf_counter() - start, "smse": smse(gpr.predict(Xs), ys)}
 
 
-def run_peer(peer: str, data, joint: int, m: int) -> dict:
-    X, Y, Xs, Ys = data
-    y, ys = Y[:, joint], Ys[:, joint]
+def run_peer(peer: str, X, y, Xs, ys, m: int) -> dict:
+    """One peer's fit on training data (X, y), scored on (Xs, ys)."""
     if peer == "sparse":
         return fit_sparse(X, y, Xs, ys, m)
     if peer == "sparse-dtc":
@@ -169,22 +179,44 @@ def run_peer(peer: str, data, joint: int, m: int) -> dict:
 
 # ---------------------------------------------------------------------- the study
 def study(args, state: State) -> None:
-    data = panda_data(args.seed, args.n_train, args.n_test)
+    X, Y, Xs, Ys = panda_data(args.seed, args.n_train, args.n_test)
     cells = [(p, JOINT, m) for m in args.m for p in args.peers if p != "exact"]
     if "exact" in args.peers:
         cells.append(("exact", JOINT, 0))
     if args.all_joints:
-        cells += [(p, j, args.m[0]) for j in range(data[1].shape[1]) if j != JOINT
+        cells += [(p, j, args.m[0]) for j in range(Y.shape[1]) if j != JOINT
                   for p in ("sparse", "gpytorch") if p in args.peers]
-    for peer, joint, m in cells:
-        key = f"{peer}/j{joint}/m{m}"
+    jobs = [(f"{p}/j{j}/m{m}", p, (X, Y[:, j], Xs, Ys[:, j]), m) for p, j, m in cells]
+    if args.synthetic:
+        syn = synthetic_data()
+        jobs += [(f"synthetic/{p}/m{SYNTHETIC_M}", p, syn, SYNTHETIC_M)
+                 for p in ("sparse", "sparse-dtc", "gpytorch") if p in args.peers]
+    for key, peer, data, m in jobs:
         if state.get(key) is not None:
             continue
         print(f"[bench_gp_peers] {key} ...", file=sys.stderr, flush=True)
-        value = run_peer(peer, data, joint, m)
+        value = run_peer(peer, *data, m)
         state.put(key, value)
         print(f"[bench_gp_peers] {key}: SMSE {value['smse']:.4g} in {value['fit_s']:.1f} s",
               file=sys.stderr, flush=True)
+
+
+def _verdict_rows(runs: dict, prefix: str, m: int) -> list[str]:
+    """Table rows of the peers at m under the key ``prefix`` (``{peer}`` in it), each against
+    GPyTorch's fit of the same data."""
+    ref = runs.get(prefix.format(peer="gpytorch"))
+    rows = []
+    for peer in ("sparse", "sparse-dtc", "gpytorch"):
+        r = runs.get(prefix.format(peer=peer))
+        if r is None:
+            continue
+        ratio, verdict = "– | –", "–"
+        if ref and peer != "gpytorch":
+            ratio = f"{r['smse'] / ref['smse']:.2f} | {r['fit_s'] / ref['fit_s']:.2f}"
+            ok = r["smse"] <= ref["smse"] and r["fit_s"] <= 0.5 * ref["fit_s"]
+            verdict = "met" if ok else "NOT met"
+        rows.append(f"| {m} | {peer} | {r['smse']:.4g} | {r['fit_s']:.2f} | {ratio} | {verdict} |")
+    return rows
 
 
 def markdown(args, state: State) -> str:
@@ -200,18 +232,7 @@ def markdown(args, state: State) -> str:
              "| m | peer | SMSE | fit [s] | SMSE / GPyTorch's | time / GPyTorch's | target |",
              "|---|---|---|---|---|---|---|"]
     for m in args.m:
-        ref = runs.get(f"gpytorch/j{JOINT}/m{m}")
-        for peer in ("sparse", "sparse-dtc", "gpytorch"):
-            r = runs.get(f"{peer}/j{JOINT}/m{m}")
-            if r is None:
-                continue
-            ratio = (f"{r['smse'] / ref['smse']:.2f} | {r['fit_s'] / ref['fit_s']:.2f}"
-                     if ref and peer != "gpytorch" else "– | –")
-            verdict = "–"
-            if ref and peer != "gpytorch":
-                ok = r["smse"] <= ref["smse"] and r["fit_s"] <= 0.5 * ref["fit_s"]
-                verdict = "met" if ok else "NOT met"
-            lines.append(f"| {m} | {peer} | {r['smse']:.4g} | {r['fit_s']:.2f} | {ratio} | {verdict} |")
+        lines += _verdict_rows(runs, f"{{peer}}/j{JOINT}/m{m}", m)
     exact = runs.get(f"exact/j{JOINT}/m0")
     if exact:
         lines.append(f"| – | exact GP (scikit-learn) | {exact['smse']:.4g} | {exact['fit_s']:.1f} | "
@@ -225,6 +246,12 @@ def markdown(args, state: State) -> str:
             if all(r is not None for r in rs):
                 per_joint = " / ".join(format(r["smse"], ".3g") for r in rs)
                 lines.append(f"| {peer} | {per_joint} | {sum(r['fit_s'] for r in rs):.1f} |")
+    if args.synthetic:
+        lines += ["", "`bench_gp.py`'s synthetic problem (n = 10,000, d = 6, noise std 0.1; SMSE on "
+                  "2,000 test inputs against the noise-free function):", "",
+                  "| m | peer | SMSE | fit [s] | SMSE / GPyTorch's | time / GPyTorch's | target |",
+                  "|---|---|---|---|---|---|---|"]
+        lines += _verdict_rows(runs, f"synthetic/{{peer}}/m{SYNTHETIC_M}", SYNTHETIC_M)
     return "\n".join(lines) + "\n"
 
 
@@ -234,6 +261,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--peers", nargs="+", choices=PEERS, default=list(PEERS))
     parser.add_argument("--all-joints", action="store_true",
                         help="also every other joint at the first m (SparseGP and GPyTorch)")
+    parser.add_argument("--synthetic", action="store_true",
+                        help="also bench_gp.py's synthetic d = 6 problem at m = 50")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-train", type=int, default=N_TRAIN)
     parser.add_argument("--n-test", type=int, default=N_TEST)

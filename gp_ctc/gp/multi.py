@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from ..errors import InputError
 from ._checks import check_point, check_X
+from ._threads import blas_limit
 from .means import MeanStack
 from .predictor import PointPredictor
 from .sparse import SparseGP
@@ -74,13 +77,20 @@ class MultiOutputSparseGP:
             raise InputError(f"y has shape {Y.shape}, expected ({n}, p)")
         return Y
 
-    def fit(self, X, Y, active=None) -> MultiOutputSparseGP:
+    def fit(self, X, Y, active=None, workers: int | None = None) -> MultiOutputSparseGP:
         """Fit one model per output; ``active`` (optional) is shared by every output.
+
+        The outputs are independent, so they are fitted side by side in ``workers`` threads
+        (the fits spend their time in BLAS and NumPy kernels, which release the GIL; measured
+        against processes in docs/gp-notes.md, round 7). Each model keeps its own seed, so the
+        fits equal the one-by-one ones whatever the order.
 
         Args:
             X: Inputs, shape (n, d).
             Y: Targets, shape (n, p) (or (n,) for p = 1).
             active: Optional active indices into X, shape (m,).
+            workers: Threads; None: one per core, at most p. One thread when a model may use
+                several BLAS threads itself (``blas_threads`` other than 1).
 
         Returns:
             self.
@@ -88,8 +98,17 @@ class MultiOutputSparseGP:
         X = check_X(X)
         Y = self._as_2d(Y, len(X))
         models = self._outputs(Y.shape[1])
-        for k, g in enumerate(models):
-            g.fit(X, Y[:, k], active)
+        workers = _fit_workers(workers, models)
+
+        def fit_one(k: int) -> None:
+            models[k].fit(X, np.ascontiguousarray(Y[:, k]), active)
+
+        if workers == 1:
+            for k in range(len(models)):
+                fit_one(k)
+        else:  # BLAS at one thread for the whole block: threadpoolctl's limit is per process
+            with blas_limit(1), ThreadPoolExecutor(workers) as pool:
+                list(pool.map(fit_one, range(len(models))))
         self.models_ = models
         self._changed()
         return self
@@ -227,3 +246,13 @@ class MultiOutputSparseGP:
         if not isinstance(model, cls):
             raise InputError(f"{path}: holds a {type(model).__name__}, not a {cls.__name__}")
         return model
+
+
+def _fit_workers(workers: int | None, models: Sequence[SparseGP]) -> int:
+    """Threads for fitting ``models`` side by side (see :meth:`MultiOutputSparseGP.fit`)."""
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise InputError(f"workers must be a positive integer or None, got {workers!r}")
+    if any(g.blas_threads != 1 for g in models):
+        return 1
+    limit = (os.cpu_count() or 1) if workers is None else int(workers)
+    return min(len(models), limit)

@@ -66,6 +66,24 @@ def test_online_from_nothing_fixes_the_number_of_outputs():
         mo.update(np.zeros(2), [1.0, 2.0])
 
 
+def test_fits_side_by_side_equal_the_fits_one_by_one():
+    """Threads (workers=2, 3) give every output the model it gets alone, to the last bit (each
+    model has its own seed; BLAS runs one thread either way); a model allowed several BLAS
+    threads is fitted alone; a bad worker count is an input error."""
+    X, y = smooth_data(300, 2, 8)
+    Y = np.column_stack([y, np.sin(3 * y), y**2, -y])
+    one = MultiOutputSparseGP(n_active=12, fitting=FAST, seed=3).fit(X, Y, workers=1)
+    for workers in (2, 3):
+        side = MultiOutputSparseGP(n_active=12, fitting=FAST, seed=3).fit(X, Y, workers=workers)
+        np.testing.assert_array_equal(side.predict(X[:9]), one.predict(X[:9]))
+        assert [g.active_.tolist() for g in side.models_] == [g.active_.tolist() for g in one.models_]
+    from gp_ctc.gp.multi import _fit_workers
+    assert _fit_workers(None, [SparseGP(blas_threads=None), SparseGP()]) == 1
+    assert _fit_workers(8, [SparseGP(), SparseGP()]) == 2
+    with pytest.raises(InputError, match="workers"):
+        MultiOutputSparseGP(n_active=3).fit(X, Y, workers=0)
+
+
 def test_bad_arguments_are_input_errors():
     """Models and keywords together, no models, wrong target shapes."""
     with pytest.raises(InputError, match="either"):
