@@ -8,8 +8,9 @@ motions are independent; inputs and targets standardised by the training set. SM
 set against the noise-free torques.
 
 Peers, each timed around its whole fit on this machine:
-- ``SparseGP`` (library defaults, and ``objective="dtc"``): greedy maximum-error selection with
-  the sparse marginal likelihood, one BLAS thread;
+- ``SparseGP`` (library defaults; ``objective="dtc"``; the defaults with the active inputs
+  refined, ``FitOptions(refine_iters=150)``): greedy maximum-error selection with the sparse
+  marginal likelihood, one BLAS thread;
 - GPyTorch's SGPR (``InducingPointKernel``: inducing inputs learned, initialised at a random
   subset of the training inputs; Adam, learning rate 0.1, 200 steps; float64; 2 threads);
 - scikit-learn's exact GP (ARD-RBF + white noise, default BLAS threads): the accuracy ceiling,
@@ -39,7 +40,7 @@ sys.path.insert(0, str(HERE.parent))
 from _results import RESULTS_PATH, State, machine_line, write_section  # noqa: E402
 
 from gp_ctc.arms.pairs import load_nominal_arm, training_box  # noqa: E402
-from gp_ctc.gp import SparseGP  # noqa: E402
+from gp_ctc.gp import FitOptions, SparseGP  # noqa: E402
 from gp_ctc.learning.dataset import random_training_trajectories  # noqa: E402
 from gp_ctc.sim.effects import full_effects  # noqa: E402
 from gp_ctc.sim.sensors import default_torque_noise  # noqa: E402
@@ -52,8 +53,11 @@ JOINT = 1
 the largest and the most state-dependent (gravity of the whole arm)."""
 N_TRAIN, N_TEST = 3500, 1000
 ADAM_STEPS, ADAM_LR = 200, 0.1
-PEERS = ("sparse", "sparse-dtc", "gpytorch", "exact")
+PEERS = ("sparse", "sparse-dtc", "sparse-refined", "gpytorch", "exact")
+REFINE_ITERS = 150
+"""``sparse-refined``: the library defaults plus ``FitOptions(refine_iters=150)``."""
 SYNTHETIC_M = 50
+EXACT_MAXITER = 30
 
 
 # ---------------------------------------------------------------------- data
@@ -150,13 +154,21 @@ def fit_gpytorch(X, y, Xs, ys, m: int, seed: int = 0) -> dict:
 
 
 def fit_exact(X, y, Xs, ys) -> dict:
-    """scikit-learn's exact GP, ARD-RBF + white noise, one optimiser start."""
+    """scikit-learn's exact GP, ARD-RBF + white noise, one optimiser start of at most
+    ``EXACT_MAXITER`` L-BFGS-B iterations (each ~10 s at n = 3,500 with 23 hyperparameters:
+    unbounded, one fit ran past 25 minutes)."""
+    from scipy.optimize import minimize
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, WhiteKernel
     from sklearn.gaussian_process.kernels import ConstantKernel as C
 
+    def optimizer(obj_func, initial_theta, bounds):
+        res = minimize(obj_func, initial_theta, jac=True, method="L-BFGS-B", bounds=bounds,
+                       options={"maxiter": EXACT_MAXITER})
+        return res.x, res.fun
+
     kernel = C(1.0) * RBF(length_scale=np.ones(X.shape[1])) + WhiteKernel(0.01)
-    gpr = GaussianProcessRegressor(kernel=kernel, random_state=0)
+    gpr = GaussianProcessRegressor(kernel=kernel, optimizer=optimizer, random_state=0)
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # convergence warnings: the fit is used as it ends
@@ -170,6 +182,8 @@ def run_peer(peer: str, X, y, Xs, ys, m: int) -> dict:
         return fit_sparse(X, y, Xs, ys, m)
     if peer == "sparse-dtc":
         return fit_sparse(X, y, Xs, ys, m, objective="dtc")
+    if peer == "sparse-refined":
+        return fit_sparse(X, y, Xs, ys, m, fitting=FitOptions(refine_iters=REFINE_ITERS))
     if peer == "gpytorch":
         return fit_gpytorch(X, y, Xs, ys, m)
     if peer == "exact":
@@ -185,12 +199,12 @@ def study(args, state: State) -> None:
         cells.append(("exact", JOINT, 0))
     if args.all_joints:
         cells += [(p, j, args.m[0]) for j in range(Y.shape[1]) if j != JOINT
-                  for p in ("sparse", "gpytorch") if p in args.peers]
+                  for p in ("sparse", "sparse-refined", "gpytorch") if p in args.peers]
     jobs = [(f"{p}/j{j}/m{m}", p, (X, Y[:, j], Xs, Ys[:, j]), m) for p, j, m in cells]
     if args.synthetic:
         syn = synthetic_data()
         jobs += [(f"synthetic/{p}/m{SYNTHETIC_M}", p, syn, SYNTHETIC_M)
-                 for p in ("sparse", "sparse-dtc", "gpytorch") if p in args.peers]
+                 for p in ("sparse", "sparse-dtc", "sparse-refined", "gpytorch") if p in args.peers]
     for key, peer, data, m in jobs:
         if state.get(key) is not None:
             continue
@@ -206,7 +220,7 @@ def _verdict_rows(runs: dict, prefix: str, m: int) -> list[str]:
     GPyTorch's fit of the same data."""
     ref = runs.get(prefix.format(peer="gpytorch"))
     rows = []
-    for peer in ("sparse", "sparse-dtc", "gpytorch"):
+    for peer in ("sparse", "sparse-dtc", "sparse-refined", "gpytorch"):
         r = runs.get(prefix.format(peer=peer))
         if r is None:
             continue
@@ -235,13 +249,13 @@ def markdown(args, state: State) -> str:
         lines += _verdict_rows(runs, f"{{peer}}/j{JOINT}/m{m}", m)
     exact = runs.get(f"exact/j{JOINT}/m0")
     if exact:
-        lines.append(f"| – | exact GP (scikit-learn) | {exact['smse']:.4g} | {exact['fit_s']:.1f} | "
-                     "– | – | ceiling |")
+        lines.append(f"| – | exact GP (scikit-learn, ≤ {EXACT_MAXITER} L-BFGS-B iterations) | "
+                     f"{exact['smse']:.4g} | {exact['fit_s']:.1f} | – | – | ceiling |")
     if args.all_joints:
         m = args.m[0]
         lines += ["", f"Every joint, m = {m}:", "",
                   "| peer | SMSE per joint | fit, all joints [s] |", "|---|---|---|"]
-        for peer in ("sparse", "gpytorch"):
+        for peer in ("sparse", "sparse-refined", "gpytorch"):
             rs = [runs.get(f"{peer}/j{j}/m{m}") for j in range(7)]
             if all(r is not None for r in rs):
                 per_joint = " / ".join(format(r["smse"], ".3g") for r in rs)

@@ -37,8 +37,9 @@ class FitResult(NamedTuple):
 
     active: np.ndarray  # (m,) indices into X, insertion order
     params: dict  # fitted hyperparameters
-    factors: Factors  # Nystrom factors on all the data for this set and these hyperparameters
+    factors: Factors  # Nystrom factors on all the data for these inputs and hyperparameters
     value: float  # the objective on all the data (higher is better)
+    inputs: np.ndarray  # (m, d) the active inputs: X[active], or where refinement moved them
 
 
 def search_bounds(X: np.ndarray, y: np.ndarray, param_bounds: dict | None) -> list[tuple[float, float]]:
@@ -171,6 +172,21 @@ def em_fit(
     return idx, params
 
 
+def _refined(X: np.ndarray, y: np.ndarray, fit: FitResult, objective: str, options: FitOptions,
+             bounds: list[tuple[float, float]], rng: np.random.Generator) -> FitResult:
+    """``fit`` with its active inputs moved continuously (:func:`hyper.refine_inputs`, on the
+    optimisation subset), if that raises the objective on all the data; else ``fit``."""
+    Xo, yo = optimization_subset(X, y, options.max_opt_points, rng)
+    params, inputs, _ = hyper.refine_inputs(Xo, yo, fit.inputs, fit.params, objective,
+                                            options.refine_iters, bounds)
+    try:
+        factors = posterior_factors(X, y, inputs, params)
+    except NumericalError:  # moved onto each other: keep the data points
+        return fit
+    value = objective_from_factors(factors, y, params, objective)
+    return FitResult(fit.active, params, factors, value, inputs) if value > fit.value else fit
+
+
 def fit_active_set(
     X: np.ndarray,
     y: np.ndarray,
@@ -191,7 +207,8 @@ def fit_active_set(
     ``options.multi_start``, the ``options.em_starts`` best :func:`pilot_starts`; else
     :func:`hyper.init_params`. Each start runs one full fit (:func:`em_fit`, or with a ``given``
     active set only the hyperparameter optimisation if ``optimize``); the fit with the highest
-    objective on all the data is kept (the first on ties).
+    objective on all the data is kept (the first on ties), then, with ``options.refine_iters``,
+    its active inputs are refined (:func:`_refined`).
 
     Args:
         X: Inputs, shape (n, d).
@@ -236,7 +253,9 @@ def fit_active_set(
         factors = posterior_factors(X, y, X[idx], fitted)
         value = objective_from_factors(factors, y, fitted, objective)
         if best is None or value > best.value:
-            best = FitResult(idx, fitted, factors, value)
+            best = FitResult(idx, fitted, factors, value, X[idx])
+    if options.refine_iters and optimize:
+        best = _refined(X, y, best, objective, options, search_bounds(X, y, param_bounds), rng)
     if not math.isfinite(best.value):
         raise NumericalError(f"the {objective} objective of the fitted sparse GP is {best.value}: "
                              "the data or hyperparameters are degenerate")

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from ..errors import InputError
-from .objective import objective_and_grad
+from .objective import objective_and_grad, objective_and_input_grad
 
 __all__ = [
     "ABS_NOISE_FLOOR",
@@ -17,6 +17,7 @@ __all__ = [
     "log_bounds",
     "optimize_params",
     "pack",
+    "refine_inputs",
     "user_log_bounds",
     "unpack",
 ]
@@ -182,3 +183,41 @@ def optimize_params(
     else:
         fun = res.fun
     return unpack(theta, d), float(-fun)
+
+
+def refine_inputs(
+    X: np.ndarray,
+    y: np.ndarray,
+    Xa0: np.ndarray,
+    params0: dict,
+    kind: str,
+    maxiter: int,
+    bounds: list[tuple[float, float]],
+) -> tuple[dict, np.ndarray, float]:
+    """Maximise the objective jointly over the hyperparameters and the active inputs.
+
+    L-BFGS-B over ``[log-hyperparameters, vec(Xa)]`` (the inputs unbounded) from ``Xa0``
+    (m, d) and ``params0``, with :func:`~gp_ctc.gp.objective.objective_and_input_grad`.
+
+    Returns:
+        ``(params, Xa (m, d), objective value)`` at the best point found (the start if the
+        optimiser found nothing better).
+    """
+    m, d = Xa0.shape
+    lo, hi = np.array(bounds).T
+    theta0 = np.clip(pack(params0), lo, hi)
+    z0 = np.concatenate([theta0, Xa0.ravel()])
+    k = len(theta0)
+    start: list[float] = []
+
+    def negf(z: np.ndarray) -> tuple[float, np.ndarray]:
+        val, g_theta, g_inputs = objective_and_input_grad(z[:k], X, y, z[k:].reshape(m, d), kind)
+        if not start:
+            start.append(-val)
+        return -val, -np.concatenate([g_theta, g_inputs.ravel()])
+
+    res = minimize(negf, z0, jac=True, method="L-BFGS-B", bounds=list(bounds) + [(None, None)] * (m * d),
+                   options={"maxiter": int(maxiter), "ftol": 1e-9, "gtol": 1e-6})
+    if not np.isfinite(res.fun) or res.fun > start[0]:
+        return unpack(theta0, d), Xa0.copy(), float(-start[0])
+    return unpack(res.x[:k], d), res.x[k:].reshape(m, d).copy(), float(-res.fun)

@@ -101,7 +101,7 @@ class MultiOutputSparseGP:
         workers = _fit_workers(workers, models)
 
         def fit_one(k: int) -> None:
-            models[k].fit(X, np.ascontiguousarray(Y[:, k]), active)
+            models[k].fit(X, Y[:, k], active)
 
         if workers == 1:
             for k in range(len(models)):

@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernel import rbf, rbf_grad_contract
+from .kernel import rbf, rbf_grad_contract, rbf_input_grad
 from .linalg import solve_lower, solve_lower_t
 from .posterior import Factors, posterior_factors
 
-__all__ = ["OBJECTIVES", "objective_and_grad", "objective_from_factors", "objective_value"]
+__all__ = [
+    "OBJECTIVES",
+    "objective_and_grad",
+    "objective_and_input_grad",
+    "objective_from_factors",
+    "objective_value",
+]
 
 OBJECTIVES = ("vfe", "dtc")
 _LOG_2PI = float(np.log(2.0 * np.pi))
@@ -78,6 +84,27 @@ def objective_and_grad(
     Returns:
         ``(value, gradient)``, gradient of shape (d + 2,).
     """
+    value, grad, _ = _objective_parts(theta, X, y, Xa, kind, inputs=False)
+    return value, grad
+
+
+def objective_and_input_grad(
+    theta: np.ndarray, X: np.ndarray, y: np.ndarray, Xa: np.ndarray, kind: str = "vfe"
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """:func:`objective_and_grad` and the gradient w.r.t. the active inputs ``Xa`` (m, d), for
+    moving them continuously (the inducing inputs of SGPR): ``G_uf`` and ``G_uu`` contracted
+    with the kernel's input derivatives (``G_uu`` is symmetric, so it counts twice), another
+    O(n m d).
+
+    Returns:
+        ``(value, gradient w.r.t. theta (d + 2,), gradient w.r.t. Xa (m, d))``.
+    """
+    return _objective_parts(theta, X, y, Xa, kind, inputs=True)
+
+
+def _objective_parts(theta: np.ndarray, X: np.ndarray, y: np.ndarray, Xa: np.ndarray, kind: str,
+                     inputs: bool) -> tuple[float, np.ndarray, np.ndarray | None]:
+    """Value, hyperparameter gradient and (with ``inputs``) the active inputs' gradient."""
     d = X.shape[1]
     ls, sf2, sn2 = np.exp(theta[:d]), float(np.exp(theta[d])), float(np.exp(theta[d + 1]))
     f = posterior_factors(X, y, Xa, {"lengthscales": ls, "signal_var": sf2, "noise_var": sn2})
@@ -108,4 +135,7 @@ def objective_and_grad(
         grad[d] -= n * sf2 / (2.0 * sn2)
     d_sn2 = 0.5 * (resid @ resid - (n - m) / sn2 - np.trace(Minv))
     d_sn2 += c * (n * sf2 - _trace_q(f, sn2)) / (2.0 * sn2**2)
-    return value, np.append(grad, sn2 * d_sn2)
+    grad_inputs = None
+    if inputs:  # the VFE trace term's diagonal k(x, x) = s does not depend on Xa
+        grad_inputs = rbf_input_grad(H, Xa, X, ls) + 2.0 * rbf_input_grad(Huu, Xa, Xa, ls)
+    return value, np.append(grad, sn2 * d_sn2), grad_inputs

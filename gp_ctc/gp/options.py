@@ -62,6 +62,11 @@ class FitOptions:
             re-optimisation).
         max_opt_points: Optimise hyperparameters on a random subset of at most this many
             points (selection always uses all); None = all points.
+        refine_iters: After EM, move the active inputs continuously, jointly with the
+            hyperparameters, along the objective's gradient (as SGPR does with its inducing
+            inputs) for at most this many L-BFGS-B iterations, on the optimisation subset; the
+            refined fit is kept if its objective on all the data is higher. 0: off (the inputs
+            stay data points).
     """
 
     multi_start: bool = True
@@ -70,16 +75,18 @@ class FitOptions:
     em_tol: float = 1e-4
     maxiter: int = 100
     max_opt_points: int | None = 20000
+    refine_iters: int = 0
 
     def __post_init__(self) -> None:
         _coerce(self, {"multi_start": bool, "em_starts": int, "max_em_rounds": int, "em_tol": float,
-                       "maxiter": int, "max_opt_points": int})
+                       "maxiter": int, "max_opt_points": int, "refine_iters": int})
         cls = type(self)
         _require(self.em_starts >= 1, cls, f"em_starts >= 1 is required, got {self.em_starts}")
         _require(self.max_em_rounds >= 1, cls,
                  f"max_em_rounds >= 1 is required, got {self.max_em_rounds}")
         _require(self.em_tol >= 0.0, cls, f"em_tol >= 0 is required, got {self.em_tol}")
         _require(self.maxiter >= 1, cls, f"maxiter >= 1 is required, got {self.maxiter}")
+        _require(self.refine_iters >= 0, cls, f"refine_iters >= 0 is required, got {self.refine_iters}")
         _require(self.max_opt_points is None or self.max_opt_points >= 1, cls,
                  f"max_opt_points must be None or >= 1, got {self.max_opt_points}")
 

@@ -165,10 +165,13 @@ class SparseGP(OnlineUpdates):
                           "distinct enough under the fitted hyperparameters", RuntimeWarning,
                           stacklevel=2)
         window = self.online.window
+        posterior = posterior_from_factors(res.factors, res.inputs, res.params)
+        active_y = y[res.active].copy()
+        if not np.array_equal(res.inputs, X[res.active]):
+            active_y = predict_posterior(posterior, res.inputs)[0]  # refined: no data there
         self._restore(SparseGPState(
             self.settings, X.shape[1], res.params, n, active=res.active,
-            active_y=y[res.active].copy(), objective_value=res.value,
-            posterior=posterior_from_factors(res.factors, X[res.active], res.params),
+            active_y=active_y, objective_value=res.value, posterior=posterior,
             tail=(X[-window:].copy(), y[-window:].copy())))
         return self
 

@@ -130,3 +130,22 @@ def test_a_non_finite_objective_is_a_numerical_error(monkeypatch):
     monkeypatch.setattr(fitting, "objective_from_factors", lambda *args: float("nan"))
     with pytest.raises(NumericalError, match="objective of the fitted sparse GP is nan"):
         SparseGP(n_active=5, optimize=False).fit(X, y)
+
+
+def test_refined_inputs_raise_the_objective_and_the_model_stays_usable():
+    """refine_iters moves the active inputs off the data points, raises the objective on all
+    the data (never lowers it: the data-point fit is kept otherwise), predicts better on the
+    held-out function here, and the refined model still updates online."""
+    X, y, Xt, ft = _noisy_problem(3, n=1500, d=4)
+    plain = SparseGP(n_active=12).fit(X, y)
+    refined = SparseGP(n_active=12, fitting=FitOptions(refine_iters=60)).fit(X, y)
+    Xa = refined._post.Xa
+    assert Xa.shape == (12, 4) and not np.isin(Xa, X).all(axis=1).any()
+    assert refined.active_.tolist() == plain.active_.tolist()  # where the inputs started
+    assert refined.log_marginal_likelihood() > plain.log_marginal_likelihood()
+    err = [np.mean((g.predict(Xt) - ft) ** 2) for g in (plain, refined)]
+    assert err[1] < err[0]
+    refined.update(X[0], y[0])
+    assert np.isfinite(refined.predict(Xt[:5])).all()
+    with pytest.raises(Exception, match="refine_iters"):
+        FitOptions(refine_iters=-1)

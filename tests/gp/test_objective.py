@@ -8,7 +8,7 @@ from gp_reference import dense_objectives, smooth_data
 
 from gp_ctc.gp import SparseGP
 from gp_ctc.gp.hyper import pack
-from gp_ctc.gp.objective import objective_and_grad, objective_value
+from gp_ctc.gp.objective import objective_and_grad, objective_and_input_grad, objective_value
 
 __all__: list[str] = []
 
@@ -45,3 +45,31 @@ def test_objective_gradients_match_finite_differences(kind):
         fd[k] = (objective_and_grad(theta + e, X, y, Xa, kind)[0]
                  - objective_and_grad(theta - e, X, y, Xa, kind)[0]) / (2 * h)
     np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["dtc", "vfe"])
+def test_the_active_inputs_gradient_matches_finite_differences(kind):
+    """The gradient w.r.t. the active inputs (for refining them) equals central finite
+    differences of the objective in every coordinate; value and hyperparameter gradient are
+    objective_and_grad's."""
+    X, y = smooth_data(80, 3, 5)
+    Xa = X[:9] + 0.1  # off the data points, as refined inputs are
+    theta = pack({"lengthscales": np.array([0.8, 1.1, 1.4]), "signal_var": 1.1,
+                  "noise_var": 0.07})
+    value, grad, grad_inputs = objective_and_input_grad(theta, X, y, Xa, kind)
+    assert (value, grad.tolist()) == (objective_and_grad(theta, X, y, Xa, kind)[0],
+                                      objective_and_grad(theta, X, y, Xa, kind)[1].tolist())
+    h = 1e-6
+    fd = np.empty_like(Xa)
+    for i in range(Xa.shape[0]):
+        for k in range(Xa.shape[1]):
+            e = np.zeros_like(Xa)
+            e[i, k] = h
+            fd[i, k] = (objective_value(X, y, Xa + e, _params(theta), kind)
+                        - objective_value(X, y, Xa - e, _params(theta), kind)) / (2 * h)
+    np.testing.assert_allclose(grad_inputs, fd, rtol=1e-6, atol=1e-6)
+
+
+def _params(theta: np.ndarray) -> dict:
+    return {"lengthscales": np.exp(theta[:-2]), "signal_var": float(np.exp(theta[-2])),
+            "noise_var": float(np.exp(theta[-1]))}
