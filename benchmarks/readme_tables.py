@@ -255,6 +255,15 @@ def _choices(sections: dict[str, str], link: str) -> str:
     return _markdown(table.header, table.rows) + "\n\n" + _source(sections, ["choices"], link)
 
 
+def _gp_peers(sections: dict[str, str], link: str) -> str:
+    """SparseGP against GPyTorch and the exact GP on Panda and synthetic data (section
+    ``gp_peers``): the single-joint and the synthetic tables."""
+    tables = _tables(sections, "gp_peers")
+    keep = [t for t in tables if t.header[0] == "m"]
+    return ("\n\n".join(_markdown(t.header, t.rows) for t in keep) + "\n\n"
+            + _source(sections, ["gp_peers"], link))
+
+
 def _replay(sections: dict[str, str], link: str) -> str:
     """Replay file sizes and export times (section ``replay``)."""
     table = _tables(sections, "replay")[0]
@@ -279,6 +288,7 @@ BLOCKS: dict[str, Callable[[dict[str, str], str], str]] = {
     "table:plant": _plant,
     "table:speed": _speed,
     "table:choices": _choices,
+    "table:gp-peers": _gp_peers,
     "table:replay": _replay,
 }
 
