@@ -23,6 +23,7 @@ __all__ = [
     "insertion_row",
     "periodic_features",
     "rbf_column",
+    "refactor_columns",
     "solve_factored",
     "stack_write",
     "stacked_means",
@@ -279,6 +280,27 @@ def appended_factors(L, LM, l_row, kjj, Kuf, v, noise_var, L_out, LM_out,
     return True
 
 
+@numba.njit("boolean(f8[:, :], f8[:, :], i8[:], f8[:], f8, f8[:, :], f8[:, :], f8[:, :], f8[:])",
+            **_JIT)
+def refactor_columns(Xa, Xw, cols, inv_ls, signal_var, L, Kbuf, M, scratch):  # pragma: no cover
+    """A refactorisation's share of the window columns ``cols``: for each window point c,
+    ``Kbuf[:m, c] = k(Xa, Xw[c])`` and ``M += v vᵀ`` with ``v = L⁻¹ Kbuf[:m, c]`` (``Xa``
+    (m, d) the active inputs, ``L`` (m, m) the factor of their kernel matrix, ``M`` (m, m)
+    accumulated in full). ``scratch`` (m,). Returns False on a zero pivot."""
+    m = Xa.shape[0]
+    for c in cols:
+        rbf_column(Xw[c], Xa, inv_ls, signal_var, scratch)
+        for i in range(m):
+            Kbuf[i, c] = scratch[i]
+        if not trsv_lower(L, scratch, scratch):
+            return False
+        for i in range(m):
+            vi = scratch[i]
+            for j in range(m):
+                M[i, j] += vi * scratch[j]
+    return True
+
+
 def _warm_up() -> None:
     """Call every kernel once: a cached kernel's first call still costs 0.1–0.4 ms (the
     dispatcher's set-up), which must not land in a control step."""
@@ -300,6 +322,8 @@ def _warm_up() -> None:
                   np.empty(1), np.empty(1), np.empty(2), np.empty(1))
     appended_factors(mat, mat, one, 2.0, mat, one, 1.0, np.empty((2, 2)), np.empty((2, 2)),
                      np.empty(1))
+    refactor_columns(mat, mat, np.zeros(1, dtype=np.int64), one, 1.0, mat, np.zeros((1, 1)),
+                     np.zeros((1, 1)), np.empty(1))
 
 
 _warm_up()

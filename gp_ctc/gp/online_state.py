@@ -8,9 +8,9 @@ from typing import TypeVar
 
 import numpy as np
 
-from .compiled import solve_factored
+from .compiled import refactor_columns, solve_factored
 from .kernel import rbf
-from .linalg import CholeskyError, safe_cholesky, solve_lower
+from .linalg import CholeskyError, safe_cholesky
 from .posterior import Posterior
 
 T = TypeVar("T")
@@ -130,13 +130,14 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
     step = len(cols) if chunk is None else max(1, int(chunk))
     M = np.zeros((m, m))
     M[np.diag_indices_from(M)] = sn2
+    inv_ls, scratch = 1.0 / ls, np.empty(m)
     for start in range(0, len(cols), step):
         if chunk is not None:
             yield
-        part = cols[start : start + step]
-        Kbuf[:m, part] = Kuf = rbf(Xa, st.Xw[part], ls, sf2)
-        V = solve_lower(L, Kuf)
-        M += V @ V.T  # M = V Vᵀ + s² I, accumulated chunk by chunk
+        # K_uf's columns and M = V Vᵀ + s² I, accumulated chunk by chunk, in one compiled call
+        if not refactor_columns(Xa, st.Xw, cols[start : start + step], inv_ls, sf2, L, Kbuf, M,
+                                scratch):
+            raise CholeskyError("triangular solve failed (a zero on the diagonal)")
     if chunk is not None:
         yield
     LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")

@@ -27,8 +27,9 @@ insertion, a deletion, a re-optimisation's submission and each :data:`REFACTOR_C
 points of a refactorisation add one or two each."""
 
 REFACTOR_CHUNK = 25
-"""Window points per stage of a staged refactorisation (the kernel block, its triangular solve
-and its share of M: ~60 µs in the control loop for 50 active points of 8 inputs)."""
+"""Window points per stage of a staged refactorisation (their kernel columns, triangular solves
+and share of M, one compiled call: ~35 µs in the control loop for 50 active points of 8
+inputs)."""
 
 
 class OnlineUpdates:

@@ -16,6 +16,7 @@ from gp_ctc.gp.compiled import (
     insertion_row,
     periodic_features,
     rbf_column,
+    refactor_columns,
     solve_factored,
     stack_write,
     stacked_means,
@@ -184,6 +185,24 @@ def test_an_appended_factor_that_is_not_positive_definite_is_reported():
     ok = appended_factors(L, L, np.full(3, 2.0), 1.0, np.zeros((3, 4)), np.zeros(4), 0.1,
                           np.empty((4, 4)), np.empty((4, 4)), np.empty(3))
     assert not ok
+
+
+def test_refactor_columns_fill_the_kernel_block_and_accumulate_m():
+    """Two chunks of window columns give Kbuf[:m, cols] = k(Xa, Xw[cols]) and
+    M = s² I + V Vᵀ, V = L⁻¹ K_uf, as the dense formulas; other columns stay untouched."""
+    rng = np.random.default_rng(11)
+    m, d, w, ls, sf2, sn2 = 6, 3, 10, np.array([0.7, 1.2, 2.0]), 1.4, 0.03
+    Xa, Xw = rng.normal(size=(m, d)), rng.normal(size=(w, d))
+    L = np.linalg.cholesky(_rbf(Xa, Xa, ls, sf2) + 1e-8 * np.eye(m))
+    cols = np.array([0, 2, 3, 5, 8, 9])
+    Kbuf, M = np.full((m + 2, w), 7.0), sn2 * np.eye(m)
+    for part in (cols[:4], cols[4:]):
+        assert refactor_columns(Xa, Xw, part, 1.0 / ls, sf2, L, Kbuf, M, np.empty(m))
+    K = _rbf(Xa, Xw[cols], ls, sf2)
+    V = solve_triangular(L, K, lower=True)
+    np.testing.assert_allclose(Kbuf[:m, cols], K, rtol=1e-13)
+    assert (np.delete(Kbuf[:m], cols, axis=1) == 7.0).all() and (Kbuf[m:] == 7.0).all()
+    np.testing.assert_allclose(M, V @ V.T + sn2 * np.eye(m), rtol=1e-11, atol=1e-13)
 
 
 def test_stacked_means_equal_the_kernel_sums():
