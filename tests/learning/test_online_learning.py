@@ -115,9 +115,11 @@ class _CountingResidual:
 def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, spread):
     """Spread, each control step does ⌈backlog / (SPREAD_PERIODS · every)⌉ work items (a joint's
     update, or one stage of it). Here (random targets, a small budget) nearly every sample is
-    inserted and another point deleted, ~6 stages per update: twelve items every five steps,
-    done two to four per step, never all in one; the backlog stays within SPREAD_PERIODS + 1
-    samples (the horizon it is cleared over, and the sample coming); and the GPs equal, up
+    inserted and another point deleted, ~7 stages per update: ~14 items every five steps,
+    done two to four per step, never all in one; the backlog settles (it does not grow) near
+    SPREAD_PERIODS samples' work, where ⌈backlog / horizon⌉ items a step meet the demand, within
+    SPREAD_PERIODS + 2 samples (with the sample coming and the one being formed); and the GPs
+    equal, up
     to rounding, those of the learner that does everything in the sample's step (the same
     updates in the same order, only later)."""
     opts = LearningOptions()
@@ -129,7 +131,7 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
     plain = _OnlineLearner(arms, plain_res, opts, 0, 1e-3)
     spreading = _OnlineLearner(arms, counting, opts, 0, 1e-3, spread=spread)
     plain.noise[:] = spreading.noise[:] = 0.0  # the same samples for both
-    longest, busy_steps = 0, 0
+    longest, busy_steps, queued = 0, 0, []
     for k in range(n):
         m = Measurement(k * 1e-3, q[k], tau[k], dq[k], ddq[k])
         before = len(counting.calls)
@@ -139,8 +141,10 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
         assert done <= (1 if spread == "joints" else 4)
         busy_steps += done == 4
         longest = max(longest, len(spreading._queue))
+        queued.append(len(spreading._queue))
     spreading.flush()
-    assert longest <= 2 * (SPREAD_PERIODS + 1)  # two joints' updates per sample
+    assert longest <= 2 * (SPREAD_PERIODS + 2)  # two joints' updates per sample
+    assert max(queued[3 * n // 4 :]) <= max(queued[n // 4 : n // 2])  # it does not grow
     staged = [c for c in counting.calls if c[0] == "finish"]
     assert (len(staged) > 0) == (spread == "stages")  # insertions and deletions in stages
     assert spreading.updates == plain.updates == 80 and spreading.inserted == plain.inserted > 0
