@@ -67,16 +67,13 @@ def _insert_work(
 def _delete_work(st: OnlineState) -> Generator[None, None, None]:
     """Remove the active point with the smallest eq.-28 score: row and column ``i`` leave
     ``L`` and ``L L_M`` (the factor of ``A``; :func:`~gp_ctc.gp.linalg.chol_delete`, a
-    rank-one update), ``L_M = L^-1 (L L_M)`` after. Three stages, of about equal cost: the
-    choice and ``L``'s deletion; ``L L_M``'s; ``L_M`` and the state's update (nothing in the
-    state changes before the third)."""
+    rank-one update), ``L_M = L^-1 (L L_M)`` after. Two stages (the state changes in the
+    second)."""
     i = int(np.argmin(active_deletion_scores(st)))
     L = chol_delete(st.L, i)
     yield
-    LA = chol_delete(st.L @ st.LM, i)
-    yield
     m = len(st.ya)
-    st.L, st.LM = L, solve_lower(L, LA)
+    st.L, st.LM = L, solve_lower(L, chol_delete(st.L @ st.LM, i))
     st.Kbuf[i : m - 1] = st.Kbuf[i + 1 : m]
     st.b, st.Xa, st.ya, st.ids = (np.concatenate([a[:i], a[i + 1 :]])
                                   for a in (st.b, st.Xa, st.ya, st.ids))
@@ -154,7 +151,7 @@ def insertion_work(
 ) -> Generator[None, None, bool]:
     """The insertion :func:`insertion_due` decided, in stages (two; a refactorisation that an
     insertion needs in stages of ``chunk`` window points), then above ``budget`` the deletion
-    of the active point with the smallest eq.-28 score (three more): a generator returning
+    of the active point with the smallest eq.-28 score (two more): a generator returning
     whether the point was inserted (redundant points are not). ``alpha`` must be fresh when it
     starts; between stages the state is a consistent model."""
     x, y, k, _, idx, _, _ = pushed

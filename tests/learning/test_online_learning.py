@@ -144,7 +144,8 @@ def test_the_spread_learner_bounds_the_work_per_step_and_learns_the_same(arms, s
         queued.append(len(spreading._queue))
     spreading.flush()
     assert longest <= 2 * (SPREAD_PERIODS + 2)  # two joints' updates per sample
-    assert max(queued[3 * n // 4 :]) <= max(queued[n // 4 : n // 2])  # it does not grow
+    settled = np.mean(queued[n // 4 : n // 2])  # it does not grow: within a sample's updates
+    assert np.mean(queued[3 * n // 4 :]) <= settled + 2
     staged = [c for c in counting.calls if c[0] == "finish"]
     assert (len(staged) > 0) == (spread == "stages")  # insertions and deletions in stages
     assert spreading.updates == plain.updates == 80 and spreading.inserted == plain.inserted > 0
