@@ -96,16 +96,8 @@ def rbf_input_grad(H: np.ndarray, X1: np.ndarray, X2: np.ndarray,
     """Contract ``H = G * K`` with the kernel's derivatives w.r.t. the row inputs ``X1``.
 
     With ``dK_ij/dX1_ik = -K_ij (X1_ik - X2_jk) / l_k^2`` this returns
-    ``sum_j G_ij dK_ij/dX1_ik = -(sum_j H_ij X1_ik - (H X2)_ik) / l_k^2``, in O(n1 n2 d).
-
-    Args:
-        H: Elementwise product of the objective's gradient w.r.t. K and K, shape (n1, n2).
-        X1: Inputs of the rows, shape (n1, d).
-        X2: Inputs of the columns, shape (n2, d).
-        lengthscales: Lengthscales, shape (d,).
-
-    Returns:
-        Gradient w.r.t. ``X1``, shape (n1, d).
+    ``sum_j G_ij dK_ij/dX1_ik = -(sum_j H_ij X1_ik - (H X2)_ik) / l_k^2``, in O(n1 n2 d);
+    arguments as :func:`rbf_grad_contract`'s. Returns the gradient w.r.t. ``X1``, (n1, d).
     """
     return (H @ X2 - H.sum(axis=1)[:, None] * X1) / lengthscales**2
 

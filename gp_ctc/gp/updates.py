@@ -85,7 +85,7 @@ class OnlineUpdates:
         if l_row is None and not self._reoptimize_due() and not self._scheduled(opts.refactor_every):
             return False  # an ordinary update: nothing left to do
         self._work = self._later_work(pushed, l_row, staged=not finish)
-        return self.finish_update(None if finish else 0)
+        return self.finish_update() if finish else False
 
     def start_online(self, d: int) -> None:
         """Set up the online state now, for inputs of size ``d``, so that the first
@@ -132,8 +132,7 @@ class OnlineUpdates:
         st, opts = self._online, self.online
         inserted = False
         if l_row is not None:
-            budget = opts.window if self.n_active is None else self.n_active
-            inserted = yield from insertion_work(st, pushed, l_row, budget, opts.min_cond_var,
+            inserted = yield from insertion_work(st, pushed, l_row, self._budget, opts.min_cond_var,
                                                  REFACTOR_CHUNK if staged else None)
         rebuilt = (yield from self._reoptimize_work(staged)) if self._reoptimize_due() else False
         if not rebuilt and self._scheduled(opts.refactor_every):
@@ -145,6 +144,11 @@ class OnlineUpdates:
         if staged:
             yield
         yield from refactor_work(self._online, params, REFACTOR_CHUNK if staged else None)
+
+    @property
+    def _budget(self) -> int:
+        """The most active points an online model keeps: ``n_active``, or the window's size."""
+        return self.online.window if self.n_active is None else self.n_active
 
     def _scheduled(self, every: int) -> bool:
         """Whether periodic work every ``every`` updates (0 = never) falls on this update."""
@@ -165,8 +169,7 @@ class OnlineUpdates:
         else:
             self.params_ = hyper.default_params(self.d_)
             self._auto_params = True
-        budget = window if self.n_active is None else self.n_active
-        self._online = empty_state(self.d_, self.params_, window, capacity=budget + 1)
+        self._online = empty_state(self.d_, self.params_, window, capacity=self._budget + 1)
 
     def _reoptimize_due(self) -> bool:
         """Whether :meth:`_reoptimize_work` has anything to do on this update (a cheap test that

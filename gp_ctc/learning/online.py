@@ -33,10 +33,9 @@ SPREADS = ("off", "joints", "stages")
 SPREAD_PERIODS = 4
 """Spread learning work: the backlog is cleared over this many sampling periods
 (``online_update_every`` steps each). One work item per step is then enough until the backlog
-exceeds 4 × 5 = 20 items (a refactorisation in 19 stages with the next samples queued behind
-it), and a backlog that outgrows the horizon still gets ever more items per step, so it stays
-bounded. With one period (the first version) the samples that queue behind a refactorisation
-were worked off two items a step, and those steps were the p99 of the re-optimising run."""
+exceeds 4 × 5 = 20 items (a refactorisation's stages with the next samples queued behind it),
+and a backlog that outgrows the horizon still gets ever more items per step, so it stays
+bounded (docs/gp-notes.md, round 6)."""
 
 
 class _OnlineLearner:
@@ -54,11 +53,10 @@ class _OnlineLearner:
     not yet started at the mean number of items an update has taken so far: the work of one
     sample is spread over the steps after it, and an occasional long update (a
     refactorisation) spills over into the next periods instead of stalling one step. The step
-    that forms a sample
-    (smoothing, the nominal RNEA, the features) does only the work left from earlier samples:
-    its own updates start at the next step. The order of the work, and
-    so the models, depend only on the step count, never on the clock. The GPs end up the same
-    (up to rounding); each joint learns a sample a few steps later.
+    that forms a sample (smoothing, the nominal RNEA, the features) does only the work left
+    from earlier samples: its own updates start at the next step. The order of the work, and so
+    the models, depend only on the step count, never on the clock. The GPs end up the same (up
+    to rounding); each joint learns a sample a few steps later.
     """
 
     def __init__(self, arms: ArmPair, residual: GPResidual, opts: LearningOptions, seed: int,
@@ -86,15 +84,17 @@ class _OnlineLearner:
                 self.step_items.append(1)
                 return
             x, targets = self.residual.learning_sample(q, dq, ddq, y)
-            sample = [(j, (x, targets[j])) for j in range(len(y))]
+            new_items = [(j, (x, targets[j])) for j in range(len(y))]
+        else:
+            new_items = None
         items = 0
         if self.spread:  # the work of earlier samples: this step's own starts at the next step
             items = -(-self._backlog() // (SPREAD_PERIODS * self.opts.online_update_every))
             for _ in range(items):
                 self._do_item()
             self.most_items = max(self.most_items, items)
-            if sample is not None:
-                self._queue.extend(sample)
+            if new_items is not None:
+                self._queue.extend(new_items)
         self.step_items.append(items)
 
     def _sample(self, k: int, m: Measurement) -> tuple | None:

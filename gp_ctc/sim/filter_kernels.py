@@ -3,7 +3,8 @@
 A Kalman update or a fixed-lag smoother's estimate is a few dozen flops over arrays of a few
 elements; as NumPy expressions each costs ~2 µs of wrapper per operation, ~12 µs per step for
 the Kalman filter (docs/gp-notes.md, round 6). Each function here is one call, compiled at
-import (explicit signatures, cached on disk), and does not allocate.
+import (explicit signatures, cached on disk); the Kalman step's only allocation is its (s,)
+prediction.
 """
 
 from __future__ import annotations
