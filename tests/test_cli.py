@@ -98,8 +98,9 @@ def test_residual_basis_only_on_offline_scenarios(capsys, tmp_path):
 def test_gp_query_reaches_the_run_options():
     """--gp-query becomes the run's gp_query option, recorded in metrics.json's config;
     without it the option is left to the default (the desired velocity)."""
-    from gp_ctc.cli import _config, build_parser
+    from gp_ctc.cli import build_parser
     from gp_ctc.learning.options import LearningOptions
+    from gp_ctc.run_flags import config_from_args as _config
 
     parse = build_parser().parse_args
     given = _config(parse(["run", "gp-online", "--gp-query", "desired-velocity"]))

@@ -18,7 +18,7 @@ LAYERS = [
     {"report"},
     {"scenarios", "run_config"},
     {"learning"},
-    {"reproduce", "cli"},
+    {"reproduce", "run_flags", "sweep", "cli"},
 ]
 
 

@@ -1,0 +1,77 @@
+"""One sweep cell on a worker: skipped when finished, run whole, or its failure written down.
+
+A cell's folder holds either a finished run (``metrics.json`` and the rest, written whole by
+:func:`~gp_ctc.scenarios.run_scenario`) or only ``error.txt`` (the failure's message and
+traceback). Nothing else: a run killed mid-way leaves only a hidden temporary sibling, which the
+next run into the same folder removes.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+from ..files import write_text_atomic
+from ..reproduce import check_recorded_config
+from ..scenarios import run_scenario
+from .spec import Cell
+
+__all__ = ["ERROR_FILE", "CellOutcome", "finished", "run_cell"]
+
+ERROR_FILE = "error.txt"
+
+
+@dataclass(frozen=True)
+class CellOutcome:
+    """What became of one cell.
+
+    Attributes:
+        folder: The cell's folder relative to the sweep's (``Cell.folder``), as text.
+        status: ``done`` (run now), ``skipped`` (finished by an earlier sweep) or ``failed``.
+        seconds: Wall time of the run [s] (0 when skipped).
+        message: The failure's one-line message, or "".
+    """
+
+    folder: str
+    status: str
+    seconds: float = 0.0
+    message: str = ""
+
+
+def finished(cell: Cell, root: Path) -> bool:
+    """Whether the cell's folder holds a finished run of exactly this cell's config."""
+    folder = root / cell.folder
+    if not (folder / "metrics.json").is_file():
+        return False
+    try:
+        check_recorded_config(folder, cell.scenario, cell.config)
+    except InputError:
+        return False
+    return True
+
+
+def run_cell(cell: Cell, root: str) -> CellOutcome:
+    """Run one cell into ``root/<cell.folder>`` as ``gp-ctc run`` would (a worker's task).
+
+    A cell already finished with the same config is skipped. A failure of any kind (a diverging
+    run, a fit that fails, a bad URDF) writes ``error.txt`` in the cell's folder and is returned,
+    not raised, so the sweep goes on.
+    """
+    folder = Path(root) / cell.folder
+    if finished(cell, Path(root)):
+        return CellOutcome(str(cell.folder), "skipped")
+    (folder / ERROR_FILE).unlink(missing_ok=True)  # an earlier failure's note: this is a new try
+    start = time.perf_counter()
+    try:
+        run_scenario(cell.scenario, cell.config, folder)
+    except Exception as exc:  # noqa: BLE001  any failure of one cell is that cell's, not the sweep's
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if not isinstance(exc, InputError):
+            message = f"{type(exc).__name__}: {message}"
+        write_text_atomic(folder / ERROR_FILE,
+                          message + "\n\n" + "".join(traceback.format_exception(exc)))
+        return CellOutcome(str(cell.folder), "failed", time.perf_counter() - start, message)
+    return CellOutcome(str(cell.folder), "done", time.perf_counter() - start)
