@@ -1,10 +1,11 @@
 """fl-mismatch and gp-offline-unknown (m = 100) on UR5 and Panda, over several seeds.
 
 Run: ``.venv/bin/python benchmarks/bench_any_arm.py [--seeds 5] [--robots ur5 panda]
-[--prior-mean rigid-body]``; writes the ``any_arm`` section of benchmarks/RESULTS.md
-(``any_arm_rigid_body`` with the rigid-body regressor under the GPs). Each seed draws a new
-real arm (the seeded 10–20 % perturbation), new training trajectories and new noise; the
-unseen trajectory is fixed.
+[--prior-mean rigid-body] [--out DIR] [--workers N]``; writes the ``any_arm`` section of
+benchmarks/RESULTS.md (``any_arm_rigid_body`` with the rigid-body regressor under the GPs). The
+runs are the sweep ``benchmarks/sweeps/any_arm.toml`` (into ``--out``, resumed if it holds part of
+it; a temporary folder by default). Each seed draws a new real arm (the seeded 10–20 %
+perturbation), new training trajectories and new noise; the unseen trajectory is fixed.
 Target (issue 6): the GP cuts the unseen trajectory's RMS error by ≥ 3× on every joint.
 """
 
@@ -20,9 +21,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
+from _sweeps import spec_with, sweep  # noqa: E402
 
 from gp_ctc.arms.pairs import load_arm_pair, unseen_trajectory  # noqa: E402
-from gp_ctc.scenarios import RunConfig, run_scenario, timed_simulation  # noqa: E402
+from gp_ctc.scenarios import RunConfig, timed_simulation  # noqa: E402
 from gp_ctc.sim.simulation import tracking_metrics  # noqa: E402
 
 TARGET = 3.0
@@ -39,24 +41,19 @@ def perfect_model_rms(robot: str, seed: int, work_dir: Path) -> list[float]:
     return tracking_metrics(rollout)["rms_error"]
 
 
-def run(robots: list[str], seeds: int, prior_mean: str = "zero") -> dict:
+def run(robots: list[str], seeds: int, prior_mean: str = "zero", out: Path | None = None,
+        workers: int | None = None) -> dict:
     """results[robot] = list of (fl-mismatch, gp-offline-unknown metrics, perfect-model RMS)."""
-    results: dict = {}
+    options = {} if prior_mean == "zero" else {"prior_mean": prior_mean.replace("_", "-")}
+    spec = spec_with("any_arm", robots=robots, seeds=list(range(seeds)), options=options)
     with tempfile.TemporaryDirectory() as tmp:
+        metrics = sweep(spec, out or Path(tmp) / "sweep", workers)
+        results: dict = {}
         for robot in robots:
             for seed in range(seeds):
-                options = {} if prior_mean == "zero" else {"prior_mean": prior_mean}
-                # ideal sensing: the model-difference data these figures were measured with
-                # (encoder sensing and plant effects: bench_plant.py)
-                config = RunConfig(robot=robot, seed=seed, active_points=M, replay=False,
-                                   sensors="ideal", options=options)
-                fl, gp = (run_scenario(name, config, Path(tmp) / f"{robot}-{name}-{seed}")
+                fl, gp = (metrics[f"{name}/{robot}/m{M}/seed{seed}"]
                           for name in ("fl-mismatch", "gp-offline-unknown"))
-                floor = perfect_model_rms(robot, seed, Path(tmp))
-                results.setdefault(robot, []).append((fl, gp, floor))
-                imp = gp["improvement"]
-                print(f"{robot} seed {seed}: improvement {np.round(imp, 2)}", file=sys.stderr,
-                      flush=True)
+                results.setdefault(robot, []).append((fl, gp, perfect_model_rms(robot, seed, Path(tmp))))
     return results
 
 
@@ -105,9 +102,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--robots", nargs="+", default=["ur5", "panda"])
     parser.add_argument("--prior-mean", default="zero", choices=["zero", "rigid-body"])
+    parser.add_argument("--out", type=Path, help="the sweep's folder (kept; a re-run resumes it)")
+    parser.add_argument("--workers", type=int, help="Dask worker processes (default: one per core)")
     args = parser.parse_args()
     prior_mean = args.prior_mean.replace("-", "_")
-    text = markdown(run(args.robots, args.seeds, prior_mean), prior_mean)
+    text = markdown(run(args.robots, args.seeds, prior_mean, args.out, args.workers), prior_mean)
     write_section("any_arm" if prior_mean == "zero" else f"any_arm_{prior_mean}", text)
     print(text)
 

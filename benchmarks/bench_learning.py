@@ -1,7 +1,9 @@
 """The report's experiments on the 2R arm, over several seeds, against the issue's targets.
 
-Run: ``.venv/bin/python benchmarks/bench_learning.py [--seeds 3]``; writes the ``learning``
-section of benchmarks/RESULTS.md. Each seed draws new training trajectories, noise and (for
+Run: ``.venv/bin/python benchmarks/bench_learning.py [--seeds 3] [--out DIR] [--workers N]``;
+writes the ``learning`` section of benchmarks/RESULTS.md. The runs are the sweep
+``benchmarks/sweeps/learning.toml`` (into ``--out``, resumed if it holds part of it; a temporary
+folder by default). Each seed draws new training trajectories, noise and (for
 ``gp-offline-random``) a new random active set; the reference and unseen trajectories are fixed.
 """
 
@@ -18,9 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _results import fmt_values as _fmt  # noqa: E402
 from _results import machine_line, write_section  # noqa: E402
+from _sweeps import spec_with, sweep  # noqa: E402
 
 from gp_ctc.reproduce import EXPERIMENTS, summary_row  # noqa: E402
-from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
 
 TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is compared with)
     ("gp-offline-known", 50): 20.0,
@@ -29,17 +31,16 @@ TARGETS = {  # (scenario, m): (minimum improvement on every joint, what it is co
 }
 
 
-def run(seeds: int) -> dict:
+def run(seeds: int, out: Path | None = None, workers: int | None = None) -> dict:
     """rows[(scenario, m)] = list of summary rows (``report.summary_row``), one per seed."""
-    results: dict = {}
+    spec = spec_with("learning", seeds=list(range(seeds)))
     with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(seeds):
-            for name, m in EXPERIMENTS:
-                config = RunConfig(seed=seed, active_points=m or 50, replay=False)
-                out = Path(tmp) / f"{name}-{m}-{seed}"
-                row = summary_row(out.name, run_scenario(name, config, out))
-                results.setdefault((name, m), []).append(row)
-                print(f"seed {seed} {name} m={m} done", file=sys.stderr, flush=True)
+        metrics = sweep(spec, out or Path(tmp) / "sweep", workers)
+    results: dict = {}
+    for seed in range(seeds):
+        for name, m in EXPERIMENTS:
+            folder = f"{name}/planar-2r/m{m or 50}/seed{seed}"
+            results.setdefault((name, m), []).append(summary_row(folder, metrics[folder]))
     return results
 
 
@@ -88,9 +89,11 @@ def verdicts(results: dict) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--out", type=Path, help="the sweep's folder (kept; a re-run resumes it)")
+    parser.add_argument("--workers", type=int, help="Dask worker processes (default: one per core)")
     args = parser.parse_args()
     warnings.simplefilter("ignore", RuntimeWarning)
-    results = run(args.seeds)
+    results = run(args.seeds, args.out, args.workers)
     text = (
         "## GP-corrected computed torque on the 2R arm (`benchmarks/bench_learning.py`)\n\n"
         f"{machine_line()}\n\n"
