@@ -155,7 +155,7 @@ def run_floor_and_mean(robot: str, seed: int, m: int, quick: bool, work: Path) -
     base, _ = rms(arms.nominal)
     perfect, _ = rms(arms.real)
     opts = LearningOptions.from_config(config).resolved(arms, config.sensors_for(scenario, arms).kind)
-    data, _, _ = _offline._datasets(scenario, arms, config, opts, [], QUIET)
+    data, _, _, _ = _offline._datasets(scenario, arms, config, opts, [], QUIET)
     mean = RigidBodyMean(arms.nominal, friction=True).fit(data)
     with_mean, rtf = rms(arms.nominal, MeanOnly(mean))
     return {

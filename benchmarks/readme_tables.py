@@ -270,6 +270,12 @@ def _replay(sections: dict[str, str], link: str) -> str:
     return _markdown(table.header, table.rows) + "\n\n" + _source(sections, ["replay"], link)
 
 
+def _sweep(sections: dict[str, str], link: str) -> str:
+    """The any-arm study as a sweep on 1 and 2 workers (and an existing cluster), section ``sweep``."""
+    table = _tables(sections, "sweep")[0]
+    return _markdown(table.header, table.rows) + "\n\n" + _source(sections, ["sweep"], link)
+
+
 def _scenarios(sections: dict[str, str], link: str) -> str:
     """Every registered scenario with its description and default sensing (the registry, not
     RESULTS.md: there is no second list of scenarios)."""
@@ -290,6 +296,7 @@ BLOCKS: dict[str, Callable[[dict[str, str], str], str]] = {
     "table:choices": _choices,
     "table:gp-peers": _gp_peers,
     "table:replay": _replay,
+    "table:sweep": _sweep,
 }
 
 

@@ -51,6 +51,9 @@ def test_gp_scenarios_improve_tracking_on_every_joint(name, tmp_path):
     assert len(metrics["baseline"]["rms_error"]) == 2 and len(metrics["improvement"]) == 2
     if SCENARIOS[name].fits_offline:
         assert gp["fit_seconds"] > 0 and len(gp["test_nmse"]) == 2
+        logs = gp["held_out_logs"]  # encoder sensing: training data, and this check, from logs
+        assert logs["n"] > 0 and len(logs["nmse"]) == 2
+        assert all(0.0 <= c <= 1.0 for c in logs["coverage_2sigma"])
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["improvement"] == pytest.approx(metrics["improvement"])
 
@@ -91,6 +94,7 @@ def test_the_combined_basis_runs_a_scenario_and_reports_both_bases(tmp_path):
                                                   "gp_query": "desired"})
     metrics = run_scenario("gp-offline-unknown", config, tmp_path)
     assert len(metrics["gp"]["n_active"]) == 4 and len(metrics["gp"]["params"]) == 4
+    assert len(metrics["gp"]["held_out_logs"]["coverage_2sigma"]) == 4
     assert metrics["gp"]["options"]["residual_basis"] == "combined"
     assert len(metrics["improvement"]) == 2 and min(metrics["improvement"]) > 1.0
     assert all(0.0 <= f <= 1.0 for f in metrics["gp"]["error_bound"]["inside"])

@@ -15,6 +15,7 @@ from ..sim.simulation import Rollout, simulate
 from ..trajectory import Trajectory
 from .combined import CombinedResidual
 from .dataset import ResidualData, random_training_trajectories, residual_dataset
+from .diagnostics import held_out_log_check
 from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
 from .residual import GPResidual
@@ -26,24 +27,32 @@ __all__ = ["gp_block", "offline_result"]
 
 def _datasets(scenario: Scenario, arms: ArmPair, config: RunConfig, opts: LearningOptions,
               extra: list[Trajectory], progress: Progress):
-    """Training data (random trajectories + ``extra``), held-out test data, and (for data from
-    logs) the target estimates' errors against the simulator's true states."""
+    """Training data (random trajectories + ``extra``), held-out test data (model-difference
+    targets at the held-out motions' exact states), and, for data from logs, the held-out
+    motions' logs made into residual data as the training logs are, and the target estimates'
+    errors against the simulator's true states (else None, None)."""
     rng = np.random.default_rng(config.seed)
     lo, hi = training_box(arms.nominal)
     train = random_training_trajectories(rng, lo, hi, opts.n_trajectories, opts.crossing_time)
     test = random_training_trajectories(rng, lo, hi, opts.n_test_trajectories, opts.crossing_time)
-    errors = None
+    errors = held_logs = None
     if opts.training_data == "model":
         data = residual_dataset(arms.nominal, arms.real, train + extra, rng, opts.sample_dt,
                                 relative_noise=opts.relative_noise, effects=config.effects_for(arms))
     else:
-        progress(scenario.name, f"recording {len(train + extra)} runs of the nominal controller")
+        progress(scenario.name, f"recording {len(train + extra) + len(test)} runs of the nominal "
+                                f"controller ({len(test)} held out)")
         logs, errors = _record_logs(scenario, arms, config, opts, train + extra)
         data = residual_data_from_logs(arms.nominal, logs, _sample_every(opts, config),
                                        opts.half_window)
+        # the held-out motions logged too, on sensor streams of their own (the training data
+        # and everything drawn after them stay as they were)
+        test_logs, _ = _record_logs(scenario, arms, config, opts, test, first_stream=len(logs) + 1)
+        held_logs = residual_data_from_logs(arms.nominal, test_logs, _sample_every(opts, config),
+                                            opts.half_window)
     held_out = residual_dataset(arms.nominal, arms.real, test, rng, 0.05, data.noise_std,
                                 effects=config.effects_for(arms))
-    return data, held_out, errors
+    return data, held_out, held_logs, errors
 
 
 def _sample_every(opts: LearningOptions, config: RunConfig) -> int:
@@ -54,9 +63,9 @@ def _sample_every(opts: LearningOptions, config: RunConfig) -> int:
 
 
 def _record_logs(scenario: Scenario, arms: ArmPair, config: RunConfig, opts: LearningOptions,
-                 trajectories: list[Trajectory]) -> tuple[list[SensorLog], dict]:
+                 trajectories: list[Trajectory], first_stream: int = 1) -> tuple[list[SensorLog], dict]:
     """Run the nominal controller on the real plant along each motion, as a robot would, and
-    keep what its sensors reported.
+    keep what its sensors reported; run i draws its sensor noise from stream ``first_stream + i``.
 
     Also returns the RMS errors of the estimated q̇ [rad/s] and q̈ [rad/s²] against the
     simulator's truth: q̈ against the exact acceleration (``ddq_rms_error``, which includes the
@@ -65,7 +74,7 @@ def _record_logs(scenario: Scenario, arms: ArmPair, config: RunConfig, opts: Lea
     """
     names, L = arms.nominal.joint_names, opts.half_window
     logs, sums, count = [], np.zeros((3, arms.nominal.nv)), 0
-    for i, traj in enumerate(trajectories, start=1):
+    for i, traj in enumerate(trajectories, start=first_stream):
         rollout = simulate(config.plant_for(arms), config.controller(arms.nominal), traj, dt=config.dt,
                            sensors=config.sensors_for(scenario, arms, i))
         log = SensorLog.from_rollout(rollout, names)
@@ -123,7 +132,7 @@ def offline_result(
     trajectory = scenario.trajectory_for(arms.nominal, config.seed)
     extra = [trajectory] if scenario.include_test_trajectory else []
     progress(label, "generating residual data")
-    data, test, errors = _datasets(scenario, arms, config, opts, extra, progress)
+    data, test, held_logs, errors = _datasets(scenario, arms, config, opts, extra, progress)
     progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
     mean = None if opts.prior_mean == "zero" else RigidBodyMean(
         arms.nominal, friction=opts.prior_mean == "rigid_body+friction")
@@ -145,5 +154,6 @@ def offline_result(
     gp = gp_block(residual, rollout, len(data), selection, test, opts)
     gp["noise_std"] = np.asarray(data.noise_std).tolist()
     gp["target_estimation"] = errors
+    gp["held_out_logs"] = None if held_logs is None else held_out_log_check(residual, held_logs)
     gp["error_bound"] = bound_summary(rollout, bound)
     return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp, error_bound=bound)

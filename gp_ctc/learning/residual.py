@@ -109,11 +109,9 @@ class GPResidual:
             raise InputError(f"data has {data.y.shape[1]} joints, the residual model {self.nv}")
         X = data.inputs(self.feature)
         start = time.perf_counter()
-        y = data.y
         if self.prior_mean is not None:
-            y = y - self.prior_mean.fit(data).predict(data.q, data.dq, data.ddq)
-        if self._basis is not None:
-            y = self._basis.targets(data.q, y)
+            self.prior_mean.fit(data)
+        y = self.own_basis_targets(data)
         self.offset = y.mean(axis=0)
         # column-contiguous targets: each GP's fit depends on the summation order of its dot
         # products, and the per-joint fits have always seen contiguous vectors
@@ -239,6 +237,14 @@ class GPResidual:
         """:meth:`own_basis_step` for batches of states (n, nv); each result (n, nv)."""
         mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
         return mean + self.offset, std
+
+    def own_basis_targets(self, data: ResidualData) -> np.ndarray:
+        """What the GPs learn from ``data``'s measured residuals, (n, nv): after the (fitted)
+        prior mean and in the GPs' basis (N m or rad/s²), the offset not yet removed."""
+        y = data.y
+        if self.prior_mean is not None:
+            y = y - self.prior_mean.predict(data.q, data.dq, data.ddq)
+        return y if self._basis is None else self._basis.targets(data.q, y)
 
     def test_nmse(self, data: ResidualData) -> list[float]:
         """Normalised mean squared error per joint on held-out data (noise-free targets)."""

@@ -8,6 +8,8 @@ next run into the same folder removes.
 
 from __future__ import annotations
 
+import ctypes
+import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -22,6 +24,34 @@ from .spec import Cell
 __all__ = ["ERROR_FILE", "CellOutcome", "finished", "run_cell"]
 
 ERROR_FILE = "error.txt"
+
+_MMAP_THRESHOLD = 32 * 1024 * 1024
+"""glibc's largest dynamic mmap threshold [bytes] (64-bit), where its own adaptation settles."""
+_malloc_set = False
+
+
+def _steady_malloc() -> None:
+    """Undo the Dask nanny's ``MALLOC_TRIM_THRESHOLD_=65536`` in this worker process (glibc only).
+
+    Setting any malloc threshold turns glibc's dynamic mmap threshold off, so every array above
+    128 KiB is mapped and unmapped afresh: a GP fit's repeated (n, m) temporaries then spent a
+    third of a worker's CPU time in the kernel, and a UR5 cell ran about 3× slower than the same
+    run alone. The thresholds are set where the dynamic ones settle (mmap 32 MiB, trim twice
+    that). The embedded LocalCluster does not set the variable at all; this covers workers
+    started by hand (``dask worker``).
+    """
+    global _malloc_set
+    if _malloc_set:
+        return
+    _malloc_set = True
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc: nothing to undo
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    mallopt(m_mmap_threshold, _MMAP_THRESHOLD)
+    mallopt(m_trim_threshold, 2 * _MMAP_THRESHOLD)
 
 
 @dataclass(frozen=True)
@@ -60,6 +90,8 @@ def run_cell(cell: Cell, root: str) -> CellOutcome:
     run, a fit that fails, a bad URDF) writes ``error.txt`` in the cell's folder and is returned,
     not raised, so the sweep goes on.
     """
+    if os.environ.get("MALLOC_TRIM_THRESHOLD_"):
+        _steady_malloc()
     folder = Path(root) / cell.folder
     if finished(cell, Path(root)):
         return CellOutcome(str(cell.folder), "skipped")

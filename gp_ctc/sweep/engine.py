@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +42,7 @@ class SweepResult:
 def _client(workers: int | None, scheduler: str | None):
     """A Dask client: on ``scheduler``'s cluster, or on a new LocalCluster of ``workers``
     processes with one thread each (default: one per core)."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -49,7 +51,11 @@ def _client(workers: int | None, scheduler: str | None):
         except (OSError, TimeoutError) as exc:
             raise InputError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({exc})") from exc
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    # the workers' environment without the nanny's MALLOC_TRIM_THRESHOLD_ (see
+    # cells._steady_malloc: it made GP fits ~3x slower); the dashboard on a free port (a
+    # scheduler started by hand holds the default 8787)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
     return Client(cluster), cluster
 
 
@@ -67,13 +73,16 @@ def run_sweep(spec: SweepSpec, out: str | os.PathLike, workers: int | None = Non
     Args:
         spec: The checked spec (:func:`~gp_ctc.sweep.spec.load_spec`).
         out: The sweep's folder.
-        workers: LocalCluster worker processes (default: the number of cores); ignored with
+        workers: LocalCluster worker processes (default: the number of cores); not with
             ``scheduler``.
         scheduler: Address of an existing Dask scheduler (``tcp://host:8786``), or None.
         progress: Progress lines (one per finished cell).
     """
     if workers is not None and workers < 1:
         raise InputError(f"--workers must be >= 1, got {workers}")
+    if workers is not None and scheduler is not None:
+        raise InputError("--workers sizes the embedded LocalCluster; with --scheduler the cluster's "
+                         "own workers run the cells (give one or the other)")
     start = time.perf_counter()
     with folder_lock(out, "--out") as root:
         root.mkdir(exist_ok=True)
@@ -99,8 +108,10 @@ def _run(todo, root: Path, workers, scheduler, progress: Progress, done: int, to
     try:
         where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers"
         progress("sweep", f"running {len(todo)} cells on {where}")
-        futures = {client.submit(run_cell, cell, str(root), key=f"cell-{cell.folder}", pure=False,
-                                 priority=cell.cost): cell
+        run = uuid.uuid4().hex[:8]  # task keys unique to this sweep: a shared cluster may hold
+        # another client's tasks for the same cells (another folder), and Dask dedupes by key
+        futures = {client.submit(run_cell, cell, str(root), key=f"cell-{cell.folder}-{run}",
+                                 pure=False, priority=cell.cost): cell
                    for cell in todo}
         outcomes = {}
         for future in as_completed(futures):

@@ -106,3 +106,10 @@ def test_an_unreachable_scheduler_is_exit_2(tmp_path, capsys):
     spec = _spec(tmp_path, seeds=1)
     assert main(["sweep", str(spec), "--out", str(tmp_path / "s"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "--scheduler tcp://127.0.0.1:9" in capsys.readouterr().err
+
+
+def test_workers_and_scheduler_together_are_exit_2(tmp_path, capsys):
+    spec = _spec(tmp_path, seeds=1)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "s"), "--workers", "2",
+                 "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "--workers" in capsys.readouterr().err and not (tmp_path / "s").exists()
