@@ -66,4 +66,12 @@ class State:
 
     def put(self, key: str, value) -> None:
         self.runs[key] = value
+        self._write()
+
+    def drop(self, key: str) -> None:
+        """Forget a finished run (it is run again)."""
+        self.runs.pop(key, None)
+        self._write()
+
+    def _write(self) -> None:
         write_text_atomic(self.path, json.dumps(self.runs, indent=1) + "\n")

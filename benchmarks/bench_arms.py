@@ -1,8 +1,11 @@
 """Arms nobody tuned for (issue 18): gp-offline-unknown on every example-robot-data arm, one set of defaults.
 
 Run: ``.venv/bin/python benchmarks/bench_arms.py [--arms ur3 ur5 ...] [--seeds 5] [--m 100]
-[--variants default ...] [--state FILE] [--fresh]``; writes the ``arms`` section of
-benchmarks/RESULTS.md after every run.
+[--variants default ...] [--state FILE] [--fresh | --fresh-variants V ...] [--sweep DIR
+[--workers N]]``; writes the ``arms`` section of benchmarks/RESULTS.md after every run. With
+``--sweep`` the missing runs are the cells of ``benchmarks/sweeps/arms.toml`` (the variant's
+options added), run on Dask into ``DIR/<variant>`` (resumable there too); without it, one after
+another in this process, the variants of an arm and seed sharing its training logs.
 
 Every run is ``gp-ctc run gp-offline-unknown --robot ARM --seed S --active-points M`` with the
 library's defaults (encoder sensing, rigid plant, training data from logs of the nominal
@@ -23,6 +26,7 @@ cores, and a re-run, in this session or a later one, finishes only what is missi
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
@@ -33,10 +37,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _results import State, machine_line, write_section  # noqa: E402
+from _sweeps import spec_with  # noqa: E402
 
 from gp_ctc.arms.sources import EXAMPLE_ARMS  # noqa: E402
 from gp_ctc.learning import offline as _offline  # noqa: E402
+from gp_ctc.progress import Progress  # noqa: E402
 from gp_ctc.scenarios import RunConfig, run_scenario  # noqa: E402
+from gp_ctc.sweep import run_sweep  # noqa: E402
 
 SCENARIO = "gp-offline-unknown"
 TARGET, FLOOR, RUN_SHARE = 3.0, 1.0, 0.9
@@ -73,16 +80,48 @@ def run_one(arm: str, seed: int, m: int, variant: str, work: Path) -> dict:
     """One gp-offline-unknown run; the figures the tables need."""
     config = RunConfig(robot=arm, seed=seed, active_points=m, replay=False,
                        options=dict(VARIANTS[variant]))
-    metrics = run_scenario(SCENARIO, config, work / f"{arm}-{seed}-{variant}")
+    return record(run_scenario(SCENARIO, config, work / f"{arm}-{seed}-{variant}"))
+
+
+def record(metrics: dict) -> dict:
+    """The figures the tables need from a run's metrics."""
     gp = metrics["gp"]
+    logs = gp.get("held_out_logs") or {}
     return {"improvement": metrics["improvement"], "baseline": metrics["baseline"]["rms_error"],
             "rms": metrics["tracking"]["rms_error"], "test_nmse": gp["test_nmse"],
             "coverage": gp["test_coverage_2sigma"], "bound": gp["error_bound"],
+            "log_coverage": logs.get("coverage_2sigma"), "log_nmse": logs.get("nmse"),
             "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
-            "realtime_factor": metrics["timing"]["realtime_factor"]}
+            "realtime_factor": metrics["timing"]["realtime_factor"],
+            "seconds": metrics["timing"]["wall_seconds"]}
+
+
+def run_as_sweep(args, state: State, variant: str) -> None:
+    """The variant's missing runs as sweep cells (benchmarks/sweeps/arms.toml) on Dask."""
+    missing = [(a, s) for a in args.arms for s in range(args.seeds) if f"{a}/{s}/{variant}" not in state.runs]
+    if not missing:
+        return
+    options = {k: v.replace("_", "-") for k, v in VARIANTS[variant].items()}
+    spec = spec_with("arms", robots=sorted({a for a, _ in missing}, key=args.arms.index),
+                     seeds=sorted({s for _, s in missing}), active_points=[args.m], options=options)
+    result = run_sweep(spec, args.sweep / variant, args.workers,
+                       progress=Progress(enabled=True, stream=sys.stderr))
+    for cell, outcome in zip(spec.cells, result.outcomes, strict=True):
+        key = f"{cell.robot}/{cell.seed}/{variant}"
+        if key in state.runs or (cell.robot, cell.seed) not in missing:
+            continue
+        if outcome.status == "failed":
+            state.put(key, {"error": outcome.message[:200], "seconds": outcome.seconds})
+        else:
+            metrics = json.loads((args.sweep / variant / cell.folder / "metrics.json").read_text())
+            state.put(key, record(metrics))
 
 
 # ---------------------------------------------------------------------- markdown
+def _percent(values) -> str:
+    return " / ".join(f"{x:.0%}" for x in values) if values else "—"
+
+
 def _imp(values) -> str:
     return " / ".join(f"**{v:.3g}**" if v < TARGET else f"{v:.3g}" for v in values)
 
@@ -94,10 +133,12 @@ def markdown(args, state: State) -> str:
     minutes = sum(state.runs[f"{a}/{s}/{v}"].get("seconds", 0.0) for a, s, v in done) / 60
     progress = "" if len(done) == len(keys) else f"**In progress: {len(done)} of {len(keys)} runs.** "
     verdict = ["| variant | options | runs | no joint below 1× | ≥ 3× on every joint | "
-               "coverage in [90 %, 99 %] on every joint | lowest improvement (arm, seed, joint) |",
-               "|---|---|---|---|---|---|---|"]
+               "coverage in [90 %, 99 %] on every joint | held-out logs: predictive coverage in "
+               "[90 %, 99 %] on every GP | lowest improvement (arm, seed, joint) |",
+               "|---|---|---|---|---|---|---|---|"]
     rows = ["| variant | arm | seed | improvement per joint | held-out nMSE | ±2σ coverage | "
-            "bound RMS / error RMS (inside) | fit [s] |", "|---|---|---|---|---|---|---|---|"]
+            "held-out logs: predictive ±2σ coverage | bound RMS / error RMS (inside) | fit [s] |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for variant in args.variants:
         recs = [(a, s, state.runs.get(f"{a}/{s}/{variant}")) for a in args.arms for s in range(args.seeds)]
         recs = [(a, s, r) for a, s, r in recs if r is not None]
@@ -105,16 +146,19 @@ def markdown(args, state: State) -> str:
         floor = sum(min(r["improvement"]) >= FLOOR for _, _, r in ok)
         target = sum(min(r["improvement"]) >= TARGET for _, _, r in ok)
         calibrated = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["coverage"]) for _, _, r in ok)
+        logged = [r for _, _, r in ok if r.get("log_coverage")]
+        log_calibrated = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["log_coverage"]) for r in logged)
         low = min(((min(r["improvement"]), a, s, int(np.argmin(r["improvement"])) + 1)
                    for a, s, r in ok), default=None)
         share = f" ({target / len(recs):.0%})" if recs else ""
         options = ", ".join(f"{k} = {v}" for k, v in VARIANTS[variant].items()) or "library defaults"
         verdict.append(f"| {variant} | {options} | {len(recs)} | {floor} of {len(recs)} | "
                        f"{target} of {len(recs)}{share} | {calibrated} of {len(recs)} | "
+                       f"{log_calibrated} of {len(logged)} measured | "
                        + (f"{low[0]:.3g}× ({low[1]}, {low[2]}, {low[3]})" if low else "—") + " |")
         for a, s, r in recs:
             if "error" in r:
-                rows.append(f"| {variant} | {a} | {s} | error: {r['error']} | | | | |")
+                rows.append(f"| {variant} | {a} | {s} | error: {r['error']} | | | | | |")
                 continue
             b = r["bound"]
             ratio = " / ".join(f"{x / max(y, 1e-300):.2g}"
@@ -122,7 +166,9 @@ def markdown(args, state: State) -> str:
             inside = min(b["inside"])
             rows.append(f"| {variant} | {a} | {s} | {_imp(r['improvement'])} | "
                         + " / ".join(f"{x:.2g}" for x in r["test_nmse"]) + " | "
-                        + " / ".join(f"{x:.0%}" for x in r["coverage"]) + f" | {ratio} (≥ {inside:.0%}) | "
+                        + " / ".join(f"{x:.0%}" for x in r["coverage"]) + " | "
+                        + _percent(r.get("log_coverage"))
+                        + f" | {ratio} (≥ {inside:.0%}) | "
                         f"{r['fit_seconds']:.0f} |")
     command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
                f"--variants {' '.join(args.variants)}")
@@ -135,7 +181,11 @@ Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}`
 defaults (encoder sensing, rigid plant, training data from logs of the nominal controller; each
 seed a different real arm) and the variant's options, the same for every arm. Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
-fraction of held-out residuals inside the GPs' ±2σ. Bound: the posterior's tracking-error bound
+fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ.
+Held-out logs: the held-out motions logged and estimated as the training data are, the fraction of
+their measured targets inside each GP's predictive band ±2 sqrt(σ² + σ_n²), per GP (combined: the
+torque GPs, then the acceleration GPs; docs/uncertainty.md); "—" for runs recorded before it.
+Bound: the posterior's tracking-error bound
 (docs/uncertainty.md), its RMS over the measured error's per joint, and the smallest fraction of
 samples inside it over the joints.
 
@@ -158,10 +208,20 @@ def main() -> None:
     parser.add_argument("--state", type=Path, default=None,
                         help="finished-runs JSON (default benchmarks/state/arms-m<M>.json)")
     parser.add_argument("--fresh", action="store_true", help="ignore finished runs in --state")
+    parser.add_argument("--fresh-variants", nargs="+", default=[], choices=list(VARIANTS),
+                        help="run these variants' runs again (drop them from --state first)")
+    parser.add_argument("--sweep", type=Path, help="run the missing runs as a sweep into this folder")
+    parser.add_argument("--workers", type=int, help="with --sweep: Dask worker processes")
     parser.add_argument("--results", type=Path, default=None, help="results file (default RESULTS.md)")
     args = parser.parse_args()
     state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}.json", args.fresh)
     results = {} if args.results is None else {"path": args.results}
+    for key in [k for k in state.runs if k.rsplit("/", 1)[-1] in args.fresh_variants]:
+        state.drop(key)
+    if args.sweep is not None:
+        for variant in args.variants:
+            run_as_sweep(args, state, variant)
+            write_section("arms", markdown(args, state), **results)
     with tempfile.TemporaryDirectory() as tmp:
         for arm in args.arms:  # arm by arm, seed by seed: the variants share the logs
             for seed in range(args.seeds):

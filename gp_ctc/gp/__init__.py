@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ._threads import fit_threads
 from .background import ReoptimizeStats
 from .fitting import fit_active_set
 from .io import FORMAT_VERSION, load_model, save_model
@@ -18,6 +19,7 @@ from .updates import UPDATE_STAGES
 from .worker import shutdown_worker, start_worker
 
 __all__ = [
+    "fit_threads",
     "FORMAT_VERSION",
     "MIN_COND_VAR",
     "REOPTIMIZE_MODES",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 
@@ -10,7 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ._checks import check_point, check_X
-from ._threads import blas_limit
+from ._threads import blas_limit, core_share
 from .means import MeanStack
 from .predictor import PointPredictor
 from .sparse import SparseGP
@@ -89,8 +88,9 @@ class MultiOutputSparseGP:
             X: Inputs, shape (n, d).
             Y: Targets, shape (n, p) (or (n,) for p = 1).
             active: Optional active indices into X, shape (m,).
-            workers: Threads; None: one per core, at most p. One thread when a model may use
-                several BLAS threads itself (``blas_threads`` other than 1).
+            workers: Threads; None: one per core (or the :func:`~gp_ctc.gp.fit_threads` in
+                force), at most p. One thread when a model may use several BLAS threads itself
+                (``blas_threads`` other than 1).
 
         Returns:
             self.
@@ -254,5 +254,5 @@ def _fit_workers(workers: int | None, models: Sequence[SparseGP]) -> int:
         raise InputError(f"workers must be a positive integer or None, got {workers!r}")
     if any(g.blas_threads != 1 for g in models):
         return 1
-    limit = (os.cpu_count() or 1) if workers is None else int(workers)
+    limit = core_share() if workers is None else int(workers)
     return min(len(models), limit)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..files import write_text_atomic
+from ..gp import fit_threads
 from ..reproduce import check_recorded_config
 from ..scenarios import run_scenario
 from .spec import Cell
@@ -86,7 +87,9 @@ def finished(cell: Cell, root: Path) -> bool:
 def run_cell(cell: Cell, root: str) -> CellOutcome:
     """Run one cell into ``root/<cell.folder>`` as ``gp-ctc run`` would (a worker's task).
 
-    A cell already finished with the same config is skipped. A failure of any kind (a diverging
+    A cell already finished with the same config is skipped. The cell's fits run their
+    outputs one at a time (:func:`~gp_ctc.gp.fit_threads`): each cell has one core, and the
+    sweep's parallelism is its cells. A failure of any kind (a diverging
     run, a fit that fails, a bad URDF) writes ``error.txt`` in the cell's folder and is returned,
     not raised, so the sweep goes on.
     """
@@ -98,7 +101,8 @@ def run_cell(cell: Cell, root: str) -> CellOutcome:
     (folder / ERROR_FILE).unlink(missing_ok=True)  # an earlier failure's note: this is a new try
     start = time.perf_counter()
     try:
-        run_scenario(cell.scenario, cell.config, folder)
+        with fit_threads(1):  # one core per cell: the sweep runs cells side by side
+            run_scenario(cell.scenario, cell.config, folder)
     except Exception as exc:  # noqa: BLE001  any failure of one cell is that cell's, not the sweep's
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         if not isinstance(exc, InputError):

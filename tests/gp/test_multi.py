@@ -84,6 +84,26 @@ def test_fits_side_by_side_equal_the_fits_one_by_one():
         MultiOutputSparseGP(n_active=3).fit(X, Y, workers=0)
 
 
+def test_fit_threads_sets_the_default_share_of_cores(monkeypatch):
+    """workers=None: one thread per core, or what the innermost fit_threads block allows (a
+    sweep's cell has one core); an explicit count is kept."""
+    from gp_ctc.gp import fit_threads
+    from gp_ctc.gp.multi import _fit_workers
+
+    monkeypatch.setattr("os.cpu_count", lambda: 4)
+    models = [SparseGP() for _ in range(6)]
+    assert _fit_workers(None, models) == 4
+    with fit_threads(1):
+        assert _fit_workers(None, models) == 1 and _fit_workers(3, models) == 3
+        with fit_threads(2):
+            assert _fit_workers(None, models) == 2
+        assert _fit_workers(None, models) == 1
+    assert _fit_workers(None, models) == 4
+    with pytest.raises(ValueError, match="threads"):
+        with fit_threads(0):
+            pass
+
+
 def test_bad_arguments_are_input_errors():
     """Models and keywords together, no models, wrong target shapes."""
     with pytest.raises(InputError, match="either"):
