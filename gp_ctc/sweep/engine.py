@@ -106,7 +106,8 @@ def _run(todo, root: Path, workers, scheduler, progress: Progress, done: int, to
 
     client, cluster = _client(workers, scheduler)
     try:
-        where = scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers"
+        n = len(client.scheduler_info()["workers"])
+        where = scheduler or f"a local cluster of {n} worker{'s' if n != 1 else ''}"
         progress("sweep", f"running {len(todo)} cells on {where}")
         run = uuid.uuid4().hex[:8]  # task keys unique to this sweep: a shared cluster may hold
         # another client's tasks for the same cells (another folder), and Dask dedupes by key

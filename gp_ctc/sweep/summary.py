@@ -4,7 +4,7 @@ A row per cell: the cell's keys (scenario, robot, m, seed), its folder and statu
 message, then the run's metrics.json flattened (``tracking.rms_error.0``, ``gp.test_nmse.1``,
 ``timing.step_us_p99``, ...; lists by index, 0 the first joint). The page shows, per scenario
 and robot, the improvement per joint against m (the RMS error where the scenario has no
-baseline) as the median over seeds with the min–max band.
+baseline): the median over seeds, with bars from the lowest to the highest seed.
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def _per_joint(row: dict, key: str) -> list[float] | None:
 
 
 def _figure(rows: list[dict], key: str, label: str, path: Path) -> Path:
-    """Median over seeds and min–max band, per joint, of ``key`` against m."""
+    """Median over seeds and min–max bars, per joint, of ``key`` against m."""
     ms = sorted({r["m"] for r in rows})
     per_m = {m: np.array([_per_joint(r, key) for r in rows if r["m"] == m], dtype=float) for m in ms}
     nv = next(iter(per_m.values())).shape[1]
@@ -102,8 +102,8 @@ def _figure(rows: list[dict], key: str, label: str, path: Path) -> Path:
     ax = fig.add_subplot()
     for j in range(nv):
         lo, mid, hi = (np.array([f(per_m[m][:, j]) for m in ms]) for f in (np.min, np.median, np.max))
-        (line,) = ax.plot(ms, mid, marker="o", label=f"joint {j + 1}")
-        ax.fill_between(ms, lo, hi, color=line.get_color(), alpha=0.15, linewidth=0)
+        x = np.asarray(ms, dtype=float) * 1.03 ** (j - (nv - 1) / 2)  # joints side by side
+        ax.errorbar(x, mid, yerr=[mid - lo, hi - mid], marker="o", capsize=3, label=f"joint {j + 1}")
     if len(ms) > 1:
         ax.set_xscale("log")
         ax.minorticks_off()
@@ -129,8 +129,8 @@ def _sections(rows: list[dict], root: Path) -> list[dict]:
         done = [r for r in done if _per_joint(r, key)]
         title = f"{scenario} · {robot}"
         what = "improvement (baseline / RMS error)" if key == "improvement" else "RMS error [rad]"
-        text = (f"{len(done)} of {len(group)} cells finished. Median over seeds, band min–max, per "
-                f"joint: {what}.")
+        text = (f"{len(done)} of {len(group)} cells finished. Median over seeds, bars from the "
+                f"lowest to the highest seed, per joint: {what}.")
         images = []
         if done:
             name = f"figures/{scenario}__{robot}.png"
