@@ -4,7 +4,7 @@ The spec (DESIGN.md, *Sweeps*)::
 
     [sweep]
     scenarios = ["gp-offline-unknown", "gp-online"]
-    robots = ["planar-2r", "ur5"]          # names, or paths to URDFs (relative to the spec)
+    robots = ["planar-2r", "ur5"]          # names, or paths to URDFs
     active_points = [10, 50]
     seeds = [0, 1, 2]
     duration = 5.0                         # optional, as --duration
@@ -14,7 +14,9 @@ The spec (DESIGN.md, *Sweeps*)::
 
 Every cell is made by parsing the ``gp-ctc run`` flags it stands for with the command line's
 own parser (:mod:`gp_ctc.run_flags`), so a cell is exactly the run ``gp-ctc run`` would make,
-and a bad value gets the command line's check, reported under the spec key that gave it.
+and a bad value gets the command line's check, reported under the spec key that gave it. Paths
+in the spec (URDF robots, ``package_dir``, ``real_urdf``, ``residual``, an effects ``.toml``)
+are relative to the spec's folder.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ __all__ = ["Cell", "SweepSpec", "load_spec", "parse_spec"]
 _LISTS = {"scenarios": str, "robots": str, "active_points": int, "seeds": int}
 """The spec's required lists and the type of their entries."""
 _KIND_NAMES = {str: "a string", int: "an integer"}
+_PATHS = {"package_dir", "real_urdf", "residual"}
+"""`run` options that name files or folders: relative to the spec's folder, as its URDF robots."""
 _OWNED = {"out", "active_points", "seed", "duration", "no_replay", "robot", "urdf", "log"}
 """`gp-ctc run` flags the sweep sets itself (from its lists, per cell), not [sweep.options]."""
 
@@ -148,11 +152,13 @@ def _option_argv(path: Path, options: object, flags: dict[str, argparse.Action])
                 raise InputError(f"{where}: must be true or false, got {value!r}")
             argv += [flag] if value else []
             continue
-        values = value if isinstance(value, list) and flags[key].dest == "package_dir" else [value]
+        dest = flags[key].dest
+        values = value if isinstance(value, list) and dest == "package_dir" else [value]
         for item in values:
             if isinstance(item, bool) or not isinstance(item, str | numbers.Real):
                 raise InputError(f"{where}: must be a string or a number, got {item!r}")
-            argv += [flag, str(item)]
+            is_path = dest in _PATHS or (dest == "effects" and str(item).endswith(".toml"))
+            argv += [flag, str((path.parent / str(item)).resolve()) if is_path else str(item)]
     return argv
 
 

@@ -54,6 +54,16 @@ def test_a_urdf_robot_is_found_next_to_the_spec_and_named_by_its_stem(tmp_path):
     assert cell.robot == "my_arm" and cell.config.urdf == str((tmp_path / "arms" / "my_arm.urdf").resolve())
 
 
+def test_paths_in_options_are_relative_to_the_spec(tmp_path):
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "plant.toml").write_text("")
+    spec = load_spec(_spec(tmp_path, GOOD.replace('sensors = "encoder"',
+                                                  'package_dir = ["meshes"]\neffects = "plant.toml"')))
+    config = spec.cells[0].config
+    assert config.package_dirs == [str((tmp_path / "meshes").resolve())]
+    assert config.effects == str((tmp_path / "plant.toml").resolve())
+
+
 @pytest.mark.parametrize("change, key", [
     (("[sweep]", "[sweep]\nworkers = 2"), "sweep.workers"),
     (("[sweep]", "[other]\nx = 1\n[sweep]"), "other"),
