@@ -112,8 +112,8 @@ def main() -> None:
     slowest = max(r["timing.wall_seconds"] for r in reference)
     text = (
         "## The any-arm study as a sweep: 1 against 2 workers (`benchmarks/bench_sweep.py`)\n\n"
-        f"{machine_line()}; `bench_sweep.py --seeds {args.seeds}`"
-        f"{' --by-hand' if args.by_hand else ''}. `benchmarks/sweeps/any_arm.toml`: {cells} "
+        f"{machine_line()}; `bench_sweep.py --seeds {args.seeds}"
+        f"{' --by-hand' if args.by_hand else ''}`. `benchmarks/sweeps/any_arm.toml`: {cells} "
         f"cells (UR5 and Panda, seeds 0–{args.seeds - 1}, fl-mismatch and gp-offline-unknown at "
         f"m = 100), each sweep from scratch; the slowest cell took {slowest:.0f} s. Compared: "
         f"{', '.join(COMPARED)}, per joint.\n\n" + "\n".join(rows) + "\n\n"
