@@ -209,14 +209,15 @@ def main() -> None:
                         help="finished-runs JSON (default benchmarks/state/arms-m<M>.json)")
     parser.add_argument("--fresh", action="store_true", help="ignore finished runs in --state")
     parser.add_argument("--fresh-variants", nargs="+", default=[], choices=list(VARIANTS),
-                        help="run these variants' runs again (drop them from --state first)")
+                        help="run these variants' runs of --arms again (drop them from --state first)")
     parser.add_argument("--sweep", type=Path, help="run the missing runs as a sweep into this folder")
     parser.add_argument("--workers", type=int, help="with --sweep: Dask worker processes")
     parser.add_argument("--results", type=Path, default=None, help="results file (default RESULTS.md)")
     args = parser.parse_args()
     state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}.json", args.fresh)
     results = {} if args.results is None else {"path": args.results}
-    for key in [k for k in state.runs if k.rsplit("/", 1)[-1] in args.fresh_variants]:
+    for key in [k for k in state.runs if k.split("/")[0] in args.arms
+                and k.rsplit("/", 1)[-1] in args.fresh_variants]:
         state.drop(key)
     if args.sweep is not None:
         for variant in args.variants:

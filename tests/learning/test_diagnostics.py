@@ -25,7 +25,7 @@ def test_the_check_is_the_own_basis_predictive_band(data, nominal_2r, basis):
     """Against a direct computation: targets in the GPs' basis (M̂⁻¹ y in the acceleration basis),
     the band 2 sqrt(σ² + σ_n²)."""
     train, test = data
-    residual = GPResidual(2, "periodic", 15, basis=basis, arm=nominal_2r, seed=0).fit(train)
+    residual = GPResidual(2, "periodic", 10, basis=basis, arm=nominal_2r, seed=0).fit(train)
     check = held_out_log_check(residual, test)
     targets = test.y if basis == "torque" else np.array(
         [np.linalg.solve(nominal_2r.mass_matrix(q), y) for q, y in zip(test.q, test.y, strict=True)])
