@@ -44,10 +44,15 @@ def perfect_model_rms(robot: str, seed: int, work_dir: Path) -> list[float]:
 def run(robots: list[str], seeds: int, prior_mean: str = "zero", out: Path | None = None,
         workers: int | None = None) -> dict:
     """results[robot] = list of (fl-mismatch, gp-offline-unknown metrics, perfect-model RMS)."""
-    options = {} if prior_mean == "zero" else {"prior_mean": prior_mean.replace("_", "-")}
-    spec = spec_with("any_arm", robots=robots, seeds=list(range(seeds)), options=options)
+    grid = {"robots": robots, "seeds": list(range(seeds))}
     with tempfile.TemporaryDirectory() as tmp:
-        metrics = sweep(spec, out or Path(tmp) / "sweep", workers)
+        out = out or Path(tmp) / "sweep"
+        if prior_mean == "zero":
+            metrics = sweep(spec_with("any_arm", **grid), out, workers)
+        else:  # the prior mean is an option of the GP scenario only: two sweeps
+            metrics = sweep(spec_with("any_arm", **grid, scenarios=["fl-mismatch"]), out / "nominal", workers)
+            metrics |= sweep(spec_with("any_arm", **grid, scenarios=["gp-offline-unknown"],
+                                       options={"prior_mean": prior_mean.replace("_", "-")}), out, workers)
         results: dict = {}
         for robot in robots:
             for seed in range(seeds):
