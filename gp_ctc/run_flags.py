@@ -129,16 +129,18 @@ def check_run_request(args: argparse.Namespace) -> None:
     from .scenarios import SCENARIOS, get_scenario
 
     scenario = get_scenario(args.scenario)
-    if args.prior_mean != "zero" and "prior_mean" not in scenario.options:
-        takers = [name for name, s in SCENARIOS.items() if "prior_mean" in s.options]
-        raise InputError(f"--prior-mean applies to {', '.join(takers)}, not '{args.scenario}'")
-    if args.residual_basis is not None and "prior_mean" not in scenario.options:
-        takers = [name for name, s in SCENARIOS.items() if "prior_mean" in s.options]
-        raise InputError(f"--residual-basis applies to {', '.join(takers)}, not '{args.scenario}'")
-    if args.residual is not None and "residual" not in scenario.options:
-        takers = [name for name, s in SCENARIOS.items() if "residual" in s.options]
-        raise InputError(f"--residual applies to {', '.join(takers)}, not '{args.scenario}' "
-                         "(it learns its own residual)")
+
+    def refuse(flag: str, option: str, why: str = "") -> None:
+        if option not in scenario.options:
+            takers = ", ".join(name for name, s in SCENARIOS.items() if option in s.options)
+            raise InputError(f"{flag} applies to {takers}, not '{args.scenario}'{why}")
+
+    if args.prior_mean != "zero":
+        refuse("--prior-mean", "prior_mean")
+    if args.residual_basis is not None:
+        refuse("--residual-basis", "prior_mean")
+    if args.residual is not None:
+        refuse("--residual", "residual", " (it learns its own residual)")
     if (args.gp_query is not None and args.residual is None
             and "residual" in scenario.options):
         raise InputError(f"--gp-query applies to the GP scenarios and to runs with --residual, "

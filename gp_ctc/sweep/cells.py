@@ -1,4 +1,4 @@
-"""One sweep cell on a worker: skipped when finished, run whole, or its failure written down.
+"""One sweep cell: whether it is finished, running it whole on a worker, or writing its failure down.
 
 A cell's folder holds either a finished run (``metrics.json`` and the rest, written whole by
 :func:`~gp_ctc.scenarios.run_scenario`) or only ``error.txt`` (the failure's message and
@@ -87,7 +87,7 @@ def finished(cell: Cell, root: Path) -> bool:
 def run_cell(cell: Cell, root: str) -> CellOutcome:
     """Run one cell into ``root/<cell.folder>`` as ``gp-ctc run`` would (a worker's task).
 
-    A cell already finished with the same config is skipped. The cell's fits run their
+    The sweep submits only unfinished cells (:func:`finished`). The cell's fits run their
     outputs one at a time (:func:`~gp_ctc.gp.fit_threads`): each cell has one core, and the
     sweep's parallelism is its cells. A failure of any kind (a diverging
     run, a fit that fails, a bad URDF) writes ``error.txt`` in the cell's folder and is returned,
@@ -96,8 +96,6 @@ def run_cell(cell: Cell, root: str) -> CellOutcome:
     if os.environ.get("MALLOC_TRIM_THRESHOLD_"):
         _steady_malloc()
     folder = Path(root) / cell.folder
-    if finished(cell, Path(root)):
-        return CellOutcome(str(cell.folder), "skipped")
     (folder / ERROR_FILE).unlink(missing_ok=True)  # an earlier failure's note: this is a new try
     start = time.perf_counter()
     try:

@@ -14,6 +14,7 @@ import io
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,7 @@ from matplotlib.figure import Figure
 from ..files import write_text_atomic
 from ..report.page import write_report_page
 from ..report.plots import save_figure
+from ..reproduce import SUMMARY_COLUMNS, summary_row
 from ..scenarios import write_json
 from .cells import ERROR_FILE, CellOutcome
 from .spec import SweepSpec
@@ -32,9 +34,8 @@ CELL_KEYS = ("scenario", "robot", "m", "seed", "folder", "status", "error")
 """The first columns of every row."""
 
 _PAGE_COLUMNS = [("scenario", "scenario"), ("robot", "robot"), ("m", "m"), ("seed", "seed"),
-                 ("status", "status"), ("improvement", "improvement per joint"),
-                 ("rms_error", "RMS error per joint [rad]"), ("fit_seconds", "fit [s]"),
-                 ("wall_seconds", "run [s]")]
+                 ("status", "status"), *SUMMARY_COLUMNS[2:]]
+"""The cell's keys and status, then the columns of ``gp-ctc reproduce``'s summary table."""
 
 
 def flatten(value, prefix: str = "") -> dict:
@@ -51,27 +52,41 @@ def flatten(value, prefix: str = "") -> dict:
     return out
 
 
-def _metrics(folder: Path) -> dict | None:
-    try:
-        return json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
+@dataclass(frozen=True)
+class _CellRecord:
+    """What one cell left: its keys' row head, its metrics (None if it failed) and the error."""
+
+    head: dict
+    metrics: dict | None
+
+    @property
+    def row(self) -> dict:
+        """The flat summary row: the head, then the metrics flattened."""
+        return {**self.head, **(flatten(self.metrics) if self.metrics is not None else {})}
+
+
+def _records(spec: SweepSpec, root: Path, outcomes: Sequence[CellOutcome]) -> list[_CellRecord]:
+    records = []
+    for cell, outcome in zip(spec.cells, outcomes, strict=True):
+        folder = root / cell.folder
+        metrics = None
+        if outcome.status != "failed":
+            try:
+                metrics = json.loads((folder / "metrics.json").read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                pass
+        error = outcome.message
+        if outcome.status == "failed" and not error and (folder / ERROR_FILE).is_file():
+            error = (folder / ERROR_FILE).read_text(encoding="utf-8").splitlines()[0]
+        head = {"scenario": cell.scenario, "robot": cell.robot, "m": cell.active_points,
+                "seed": cell.seed, "folder": str(cell.folder), "status": outcome.status, "error": error}
+        records.append(_CellRecord(head, metrics))
+    return records
 
 
 def summary_rows(spec: SweepSpec, root: Path, outcomes: Sequence[CellOutcome]) -> list[dict]:
     """One flat row per cell, in the spec's order, from the cells' folders."""
-    rows = []
-    for cell, outcome in zip(spec.cells, outcomes, strict=True):
-        folder = root / cell.folder
-        metrics = _metrics(folder) if outcome.status != "failed" else None
-        error = outcome.message
-        if outcome.status == "failed" and not error and (folder / ERROR_FILE).is_file():
-            error = (folder / ERROR_FILE).read_text(encoding="utf-8").splitlines()[0]
-        row = {"scenario": cell.scenario, "robot": cell.robot, "m": cell.active_points,
-               "seed": cell.seed, "folder": str(cell.folder), "status": outcome.status, "error": error}
-        row.update(flatten(metrics) if metrics is not None else {})
-        rows.append(row)
-    return rows
+    return [r.row for r in _records(spec, root, outcomes)]
 
 
 def _csv(rows: list[dict]) -> str:
@@ -85,18 +100,16 @@ def _csv(rows: list[dict]) -> str:
     return buffer.getvalue()
 
 
-def _per_joint(row: dict, key: str) -> list[float] | None:
-    values, j = [], 0
-    while f"{key}.{j}" in row:
-        values.append(row[f"{key}.{j}"])
-        j += 1
-    return values or None
+def _plotted(metrics: dict) -> list[float]:
+    """What the page plots per joint: the improvement, or the RMS error without a baseline."""
+    return metrics.get("improvement") or metrics["tracking"]["rms_error"]
 
 
-def _figure(rows: list[dict], key: str, label: str, path: Path) -> Path:
-    """Median over seeds and min–max bars, per joint, of ``key`` against m."""
-    ms = sorted({r["m"] for r in rows})
-    per_m = {m: np.array([_per_joint(r, key) for r in rows if r["m"] == m], dtype=float) for m in ms}
+def _figure(records: list[_CellRecord], label: str, path: Path) -> Path:
+    """Median over seeds and min–max bars, per joint, of :func:`_plotted` against m."""
+    ms = sorted({r.head["m"] for r in records})
+    per_m = {m: np.array([_plotted(r.metrics) for r in records if r.head["m"] == m], dtype=float)
+             for m in ms}
     nv = next(iter(per_m.values())).shape[1]
     fig = Figure(figsize=(6.4, 3.8))
     ax = fig.add_subplot()
@@ -118,45 +131,45 @@ def _figure(rows: list[dict], key: str, label: str, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def _sections(rows: list[dict], root: Path) -> list[dict]:
+def _sections(records: list[_CellRecord], root: Path) -> list[dict]:
     sections = []
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for row in rows:
-        groups.setdefault((row["scenario"], row["robot"]), []).append(row)
+    groups: dict[tuple[str, str], list[_CellRecord]] = {}
+    for record in records:
+        groups.setdefault((record.head["scenario"], record.head["robot"]), []).append(record)
     for (scenario, robot), group in groups.items():
-        done = [r for r in group if r["status"] != "failed"]
-        key = "improvement" if any(_per_joint(r, "improvement") for r in done) else "tracking.rms_error"
-        done = [r for r in done if _per_joint(r, key)]
+        done = [r for r in group if r.metrics is not None]
+        gains = any(r.metrics.get("improvement") for r in done)
+        label = "improvement" if gains else "RMS error [rad]"
         title = f"{scenario} · {robot}"
-        what = "improvement (baseline / RMS error)" if key == "improvement" else "RMS error [rad]"
+        what = "improvement (baseline / RMS error)" if gains else "RMS error [rad]"
         text = (f"{len(done)} of {len(group)} cells finished. Median over seeds, bars from the "
                 f"lowest to the highest seed, per joint: {what}.")
         images = []
         if done:
             name = f"figures/{scenario}__{robot}.png"
-            _figure(done, key, "improvement" if key == "improvement" else "RMS error [rad]", root / name)
-            images.append((name, f"{title}: {key} against m"))
-        failed = [r for r in group if r["status"] == "failed"]
-        links = [(f"{r['folder']}: {r['error']}", f"{r['folder']}/{ERROR_FILE}") for r in failed]
+            _figure(done, label, root / name)
+            images.append((name, f"{title}: {label} against m"))
+        failed = [r.head for r in group if r.head["status"] == "failed"]
+        links = [(f"{h['folder']}: {h['error']}", f"{h['folder']}/{ERROR_FILE}") for h in failed]
         sections.append({"title": title, "text": text, "images": images, "links": links})
     return sections
 
 
-def _page_row(row: dict) -> dict:
-    return {"scenario": row["scenario"], "robot": row["robot"], "m": row["m"], "seed": row["seed"],
-            "status": row["status"], "improvement": _per_joint(row, "improvement"),
-            "rms_error": _per_joint(row, "tracking.rms_error"),
-            "fit_seconds": row.get("gp.fit_seconds"), "wall_seconds": row.get("timing.wall_seconds")}
+def _page_row(record: _CellRecord) -> dict:
+    """The page's row: the cell's keys and status, then what ``gp-ctc reproduce``'s table shows."""
+    shown = summary_row(record.head["folder"], record.metrics) if record.metrics is not None else {}
+    return {**shown, **{k: record.head[k] for k in ("scenario", "robot", "m", "seed", "status")}}
 
 
 def write_summary(spec: SweepSpec, root: Path, outcomes: Sequence[CellOutcome], wall: float) -> Path:
     """Write summary.csv, summary.json and index.html (with its figures) into ``root``; returns
     the page's path."""
-    rows = summary_rows(spec, root, outcomes)
+    records = _records(spec, root, outcomes)
+    rows = [r.row for r in records]
     write_text_atomic(root / "summary.csv", _csv(rows))
     counts = {s: sum(o.status == s for o in outcomes) for s in ("done", "skipped", "failed")}
     write_json(root / "summary.json", {"spec": str(spec.path), "wall_seconds": wall,
                                        "cells": len(rows), **counts, "rows": rows})
     title = f"gp_ctc sweep · {spec.path.name}"
-    return write_report_page(root / "index.html", title, _PAGE_COLUMNS, [_page_row(r) for r in rows],
-                             _sections(rows, root))
+    return write_report_page(root / "index.html", title, _PAGE_COLUMNS, [_page_row(r) for r in records],
+                             _sections(records, root))
