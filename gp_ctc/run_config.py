@@ -14,7 +14,7 @@ import numpy as np
 from .arms.pairs import ArmPair, training_box
 from .errors import InputError
 from .sim.control import DEFAULT_GP_QUERY, ComputedTorque, default_gains
-from .sim.effects import PlantEffects, load_effects
+from .sim.effects import EFFECTS_NAMES, PlantEffects, load_effects
 from .sim.plant import Plant, make_plant
 from .sim.sensors import SENSING, Sensors, default_torque_noise
 
@@ -119,8 +119,9 @@ class RunConfig:
         check_seed(self.seed)
         if self.plant not in ("pinocchio", "mujoco"):
             raise InputError(f"unknown plant '{self.plant}'; choose pinocchio or mujoco")
-        if self.effects not in ("rigid", "full") and not str(self.effects).endswith(".toml"):
-            raise InputError(f"--effects must be rigid, full or a FILE.toml, got '{self.effects}'")
+        if self.effects not in EFFECTS_NAMES and not str(self.effects).endswith(".toml"):
+            raise InputError(f"--effects must be {', '.join(EFFECTS_NAMES)} or a FILE.toml, "
+                             f"got '{self.effects}'")
         if self.sensors is not None and self.sensors not in SENSING:
             raise InputError(f"unknown sensors '{self.sensors}'; choose from {', '.join(SENSING)}")
         if self.log is not None and Path(self.log).suffix.lower() not in (".csv", ".npz"):
@@ -137,7 +138,7 @@ class RunConfig:
         def absolute(path):
             return None if path is None else str(Path(path).expanduser().resolve())
 
-        effects = self.effects if self.effects in ("rigid", "full") else absolute(self.effects)
+        effects = self.effects if self.effects in EFFECTS_NAMES else absolute(self.effects)
         return dataclasses.replace(
             self, urdf=absolute(self.urdf), real_urdf=absolute(self.real_urdf),
             package_dirs=[absolute(p) for p in self.package_dirs],
@@ -152,7 +153,7 @@ class RunConfig:
 
     def effects_for(self, arms: ArmPair) -> PlantEffects:
         """The real arm's effects, resolved to its joints."""
-        return load_effects(self.effects, arms.name).resolve(arms.real)
+        return load_effects(self.effects, arms.name, arms.real).resolve(arms.real)
 
     def sensors_for(self, scenario: Scenario, arms: ArmPair, stream: int = 0) -> Sensors:
         """The sensors of a run of ``scenario``: this config's choice or the scenario's default.

@@ -85,9 +85,10 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", choices=["pinocchio", "mujoco"], default="pinocchio",
                    help="engine of the real arm: Pinocchio (default) or MuJoCo (pip install "
                         "gp_ctc[mujoco])")
-    p.add_argument("--effects", default="rigid", metavar="rigid|full|FILE.toml",
+    p.add_argument("--effects", default="rigid", metavar="rigid|full|typical|FILE.toml",
                    help="what the real arm has beyond its URDF: nothing (rigid, default), the "
-                        "arm's documented friction, armature, payload, saturation and lag (full), "
+                        "arm's documented friction, armature, payload, saturation and lag (full: "
+                        "2R, UR5, Panda), the same effects scaled from any arm's URDF (typical), "
                         "or a plant description")
     p.add_argument("--log", type=Path, metavar="FILE.csv|FILE.npz",
                    help="write what the sensors reported during the run")

@@ -21,8 +21,8 @@ try:  # Python 3.11+
 except ImportError:  # pragma: no cover - Python 3.10 with tomli installed
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["DEFAULT_SMOOTHING", "FULL_EFFECTS_ARMS", "Payload", "PlantEffects", "full_effects",
-           "load_effects"]
+__all__ = ["DEFAULT_SMOOTHING", "EFFECTS_NAMES", "FULL_EFFECTS_ARMS", "Payload", "PlantEffects",
+           "full_effects", "load_effects"]
 
 DEFAULT_SMOOTHING = 0.02  # ε of the smooth friction model [rad/s]
 FULL_EFFECTS_ARMS = ("planar-2r", "ur5", "panda")
@@ -275,13 +275,19 @@ def full_effects(arm: str) -> PlantEffects:
     key = arm.lower()
     if key not in FULL_EFFECTS_ARMS:
         raise InputError(f"no documented full effects for arm '{arm}'; known: {list(FULL_EFFECTS_ARMS)}; "
-                         f"give a FILE.toml instead")
+                         f"use --effects typical or give a FILE.toml")
     path = Path(str(files("gp_ctc.arms") / "data" / "effects" / f"{key}.toml"))
     return dataclasses.replace(PlantEffects.from_toml(path), name=f"full:{key}")
 
 
-def load_effects(spec: str | os.PathLike | PlantEffects | None, arm: str = "") -> PlantEffects:
-    """``--effects`` as given: None or ``rigid``, ``full`` (the arm's documented set), a
+EFFECTS_NAMES = ("rigid", "full", "typical")
+"""The named ``--effects`` besides a FILE.toml."""
+
+
+def load_effects(spec: str | os.PathLike | PlantEffects | None, arm: str = "",
+                 robot: RobotModel | None = None) -> PlantEffects:
+    """``--effects`` as given: None or ``rigid``, ``full`` (the arm's documented set),
+    ``typical`` (scaled from ``robot``'s URDF: :mod:`gp_ctc.sim.typical_effects`), a
     PlantEffects, or a TOML file."""
     if isinstance(spec, PlantEffects):
         return spec
@@ -289,8 +295,14 @@ def load_effects(spec: str | os.PathLike | PlantEffects | None, arm: str = "") -
         return PlantEffects.rigid()
     if str(spec) == "full":
         return full_effects(arm)
+    if str(spec) == "typical":
+        if robot is None:
+            raise InputError("typical effects are scaled from the arm's URDF: pass the robot")
+        from .typical_effects import typical_effects
+
+        return typical_effects(robot)
     if not str(spec).endswith(".toml"):
-        raise InputError(f"effects must be rigid, full or a FILE.toml, got '{spec}'")
+        raise InputError(f"effects must be rigid, full, typical or a FILE.toml, got '{spec}'")
     return PlantEffects.from_toml(spec)
 
 

@@ -322,14 +322,15 @@ def make_plant(robot: RobotModel, plant: str = "pinocchio",
         robot: The real arm.
         plant: ``pinocchio`` (:class:`RigidBodyPlant` when the effects are rigid, else
             :class:`EffectsPlant`) or ``mujoco`` (:class:`~gp_ctc.sim.mujoco_plant.MujocoPlant`).
-        effects: A PlantEffects, or ``rigid`` / ``full`` / a FILE.toml (``load_effects``); None: rigid.
+        effects: A PlantEffects, or ``rigid`` / ``full`` / ``typical`` / a FILE.toml
+            (``load_effects``; ``typical`` is scaled from ``robot``); None: rigid.
         substeps: Integration steps per control period; None: the plant's default (1 for the
             rigid plant, automatic with effects).
         arm: The arm's name for ``full`` (``planar-2r``, ``ur5``, ``panda``).
     """
     from .effects import load_effects
 
-    effects = load_effects(effects, arm)
+    effects = load_effects(effects, arm, robot)
     if plant == "pinocchio":
         if effects.is_rigid:
             return RigidBodyPlant(robot, 1 if substeps is None else substeps)

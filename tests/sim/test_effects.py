@@ -114,7 +114,7 @@ def test_rigid_has_nothing_and_defaults_fill_in(nominal_2r):
     assert r.is_rigid and not r.has_friction
     assert r.coulomb == (0.0, 0.0) and r.smoothing == (DEFAULT_SMOOTHING,) * 2
     assert load_effects(None).is_rigid and load_effects("rigid").name == "rigid"
-    with pytest.raises(InputError, match="rigid, full or a FILE.toml"):
+    with pytest.raises(InputError, match="rigid, full, typical or a FILE.toml"):
         load_effects("heavy")
 
 
@@ -132,7 +132,7 @@ def test_full_effects_of_each_arm_have_every_effect(arm):
 
 def test_full_effects_of_an_unknown_arm():
     """Only the documented arms have a full set; the message says what to do instead."""
-    with pytest.raises(InputError, match="give a FILE.toml instead"):
+    with pytest.raises(InputError, match="use --effects typical or give a FILE.toml"):
         full_effects("iiwa")
 
 
