@@ -183,7 +183,8 @@ class GPResidual:
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and latent std [N m], each (nv,), at one state (q, q̇) and acceleration v.
+        """Mean and latent std [N m], each (nv,), at one state (q, q̇) and acceleration v; with a
+        prior mean, its parameters' variance is added to the GPs'.
 
         Before any data (online learning not started) the GPs add nothing: the correction is
         the prior mean's, if any, else zero, and the std is zero.
@@ -196,7 +197,9 @@ class GPResidual:
             if self._basis is not None:
                 mean, std = self._basis.mean_one(q, mean), self._basis.std_one(q, std)
         if self.prior_mean is not None:
-            mean += self.prior_mean.predict_one(q, dq, v)
+            prior, var = self.prior_mean.predict_one_var(q, dq, v)
+            mean += prior
+            std = np.sqrt(np.square(std) + var)
         return mean, std
 
     def predict_mean_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -222,7 +225,9 @@ class GPResidual:
         if self._basis is not None:
             mean, std = self._basis.torques(q, mean, std)
         if self.prior_mean is not None:
-            mean += self.prior_mean.predict(q, dq, ddq)
+            prior, var = self.prior_mean.predict_var(q, dq, ddq)
+            mean += prior
+            std = np.sqrt(np.square(std) + var)
         return mean, std
 
     def own_basis_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray

@@ -39,9 +39,13 @@ class RigidBodyMean:
         friction: Add per-joint viscous [N m s/rad] and Coulomb [N m] parameters.
 
     Notes:
-        The fitted Δπ is used as a point estimate: its uncertainty is not added to the GPs'
-        std. ``predict_one`` costs one regressor evaluation (measured here: 3.3 µs on the
-        UR5, 4.0 µs on the Panda).
+        The fit also gives Δπ's covariance, Σ = s² (Yᵀ W Y)⁺ on the identifiable directions,
+        s² the weighted residuals' unit variance (so Σ holds whatever noise the targets carry
+        beyond σ). :meth:`predict_one_var` adds its variance at a state, diag(Y Σ Yᵀ), which
+        the GPs' std cannot hold: the mean's error there is a function the GPs see only through
+        noise. Samples are treated as independent, so with noise correlated in time Σ is a
+        lower bound. ``predict_one`` costs one regressor evaluation (measured here: 3.3 µs on
+        the UR5, 4.0 µs on the Panda).
     """
 
     def __init__(self, model: RobotModel, rcond: float = 1e-10, friction: bool = False) -> None:
@@ -51,6 +55,8 @@ class RigidBodyMean:
         self.n_params = 10 * (model.model.njoints - 1) + (2 * model.nv if self.friction else 0)
         # Δπ: 10 per moving body in Pinocchio's order, then (friction) nv viscous, nv Coulomb
         self.delta = np.zeros(self.n_params)
+        # Σ = F Fᵀ, F (n_params, identifiable directions); zero columns before a fit
+        self.std_factor = np.zeros((self.n_params, 0))
 
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Y at one state [SI units of τ per parameter], a fresh array of shape (nv, 10 · bodies)."""
@@ -75,11 +81,13 @@ class RigidBodyMean:
         w2 = 1.0 / np.maximum(sigma, 1e-6 * top) ** 2 if top > 0 else np.ones(nv)
         normal = np.zeros((self.n_params, self.n_params))
         rhs = np.zeros(self.n_params)
+        yy = 0.0
         for q, dq, ddq, y in zip(data.q, data.dq, data.ddq, data.y, strict=True):
             Y = self.regressor(q, dq, ddq)
             wy = w2[:, None] * Y
             normal += wy.T @ Y
             rhs += wy.T @ y
+            yy += float(y @ (w2 * y))
         scale = np.sqrt(np.diag(normal))
         scale[scale == 0.0] = 1.0
         vals, vecs = np.linalg.eigh(normal / np.outer(scale, scale))
@@ -88,11 +96,30 @@ class RigidBodyMean:
         self.delta = (vecs[:, keep] @ (proj / vals[keep])) / scale
         if not np.all(np.isfinite(self.delta)):
             raise NumericalError("rigid-body mean: the least-squares fit is not finite (bad data?)")
+        # weighted residual sum of squares, (y − YΔπ)ᵀW(y − YΔπ) = yᵀWy − Δπᵀ b (normal equations)
+        chi2 = max(yy - float(self.delta @ rhs), 0.0)
+        unit_var = chi2 / max(data.y.size - int(keep.sum()), 1)
+        self.std_factor = vecs[:, keep] * np.sqrt(unit_var / vals[keep]) / scale[:, None]
         return self
 
     def predict_one(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu at one state [N m], shape (nv,)."""
         return self.regressor(q, dq, ddq) @ self.delta
+
+    def predict_one_var(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """Δu and its variance from Δπ's covariance [N m, N² m²], each (nv,), at one state."""
+        Y = self.regressor(q, dq, ddq)
+        return Y @ self.delta, np.square(Y @ self.std_factor).sum(axis=1)
+
+    def predict_var(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict_one_var` for a batch of states (n, nv); each result (n, nv)."""
+        n = np.shape(q)[0]
+        mean, var = np.empty((n, self.model.nv)), np.empty((n, self.model.nv))
+        for k, s in enumerate(zip(q, dq, ddq, strict=True)):
+            mean[k], var[k] = self.predict_one_var(*s)
+        return mean, var
 
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
@@ -102,7 +129,8 @@ class RigidBodyMean:
     def to_dict(self) -> dict:
         """JSON-serialisable state (the model itself is not stored)."""
         return {"kind": "rigid_body", "arm": self.model.name, "nv": self.model.nv,
-                "rcond": self.rcond, "friction": self.friction, "delta": self.delta.tolist()}
+                "rcond": self.rcond, "friction": self.friction, "delta": self.delta.tolist(),
+                "std_factor": self.std_factor.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict, model: RobotModel, where: str = "rigid-body mean") -> RigidBodyMean:
@@ -119,4 +147,8 @@ class RigidBodyMean:
         if not np.all(np.isfinite(delta)):
             raise InputError(f"{where}: 'delta' holds non-finite values")
         mean.delta = delta
+        factor = np.asarray(d.get("std_factor", np.zeros((mean.n_params, 0))), dtype=np.float64)
+        if factor.ndim != 2 or factor.shape[0] != mean.n_params or not np.all(np.isfinite(factor)):
+            raise InputError(f"{where}: 'std_factor' must be a finite ({mean.n_params}, k) array")
+        mean.std_factor = factor
         return mean

@@ -128,12 +128,13 @@ def test_fit_is_the_noise_weighted_least_squares_solution(ur5_pair):
 
 def test_prior_mean_corrects_before_any_gp_data_and_checks_the_arm(ur5_pair, nominal_2r):
     """A fitted mean under a residual that has seen no data yet gives the mean's correction
-    with zero std; a mean saved for 6 joints does not load onto the 2R."""
+    with the mean's own std; a mean saved for 6 joints does not load onto the 2R."""
     mean = RigidBodyMean(ur5_pair.nominal).fit(_data(ur5_pair, 0, count=1))
     res = GPResidual(6, "raw", 10, prior_mean=mean)
     q = np.full(6, 0.3)
     correction, std = res.predict_step(q, q, q)
-    assert np.array_equal(correction, mean.predict_one(q, q, q)) and not std.any()
+    assert np.array_equal(correction, mean.predict_one(q, q, q))
+    assert np.array_equal(std, np.sqrt(mean.predict_one_var(q, q, q)[1]))
     with pytest.raises(ValueError, match=r"here: fitted for 6 joints .* has 2"):
         RigidBodyMean.from_dict(mean.to_dict(), nominal_2r, where="here")
 
@@ -184,3 +185,42 @@ def test_gp_query_option_is_checked():
     with pytest.raises(ValueError, match="unknown gp_query 'estimated'"):
         LearningOptions(gp_query="estimated").resolved(load_arm_pair())
     assert LearningOptions(gp_query="desired").resolved(load_arm_pair()).gp_query == "desired"
+
+
+def test_parameter_covariance_is_the_dense_weighted_least_squares_one(ur5_pair):
+    """Σ = s² (YᵀWY)⁺ on the identifiable directions (column-scaled, as the fit cuts them), s²
+    the weighted residuals' unit variance, both computed directly from the stacked regressor."""
+    data = _data(ur5_pair, 0, count=2, noise=0.02)
+    mean = RigidBodyMean(ur5_pair.nominal).fit(data)
+    Y = np.vstack([mean.regressor(*s) for s in zip(data.q, data.dq, data.ddq, strict=True)])
+    w = np.tile(1.0 / np.asarray(data.noise_std) ** 2, len(data))
+    normal = Y.T @ (w[:, None] * Y)
+    d = np.sqrt(np.diag(normal))
+    d[d == 0] = 1.0
+    scaled = normal / np.outer(d, d)
+    scaled_inv = np.linalg.pinv(scaled, rcond=mean.rcond, hermitian=True)
+    rank = np.linalg.matrix_rank(scaled, tol=mean.rcond * np.linalg.norm(scaled, 2))
+    res = data.y.reshape(-1) - Y @ mean.delta
+    unit_var = float(res @ (w * res)) / (res.size - rank)
+    want = unit_var * scaled_inv / np.outer(d, d)
+    got = mean.std_factor @ mean.std_factor.T
+    assert mean.std_factor.shape[1] == rank
+    assert np.allclose(got, want, rtol=1e-6, atol=1e-9 * np.abs(want).max())
+    q, dq, ddq = data.q[5], data.dq[5], data.ddq[5]
+    m, var = mean.predict_one_var(q, dq, ddq)
+    Yq = mean.regressor(q, dq, ddq)
+    assert np.allclose(m, mean.predict_one(q, dq, ddq))
+    assert np.allclose(var, np.diag(Yq @ want @ Yq.T), rtol=1e-6)
+
+
+def test_parameter_std_covers_the_means_error_at_95_percent(ur5_pair):
+    """Monte Carlo over noise draws: the mean's error on unseen states falls inside ±2 std about
+    95 % of the time (white noise of the given std; the error is the fit's, from the noise)."""
+    test = _data(ur5_pair, 1, count=1)
+    inside = []
+    for draw in range(30):
+        mean = RigidBodyMean(ur5_pair.nominal).fit(_data(ur5_pair, 100 + draw, count=2, noise=0.05))
+        pred, var = mean.predict_var(test.q, test.dq, test.ddq)
+        inside.append(np.abs(pred - test.y_clean) <= 2.0 * np.sqrt(var))
+    coverage = np.mean(inside)
+    assert 0.90 <= coverage <= 0.99, coverage
