@@ -1,15 +1,18 @@
 """Arms nobody tuned for (issue 18): gp-offline-unknown on every example-robot-data arm, one set of defaults.
 
 Run: ``.venv/bin/python benchmarks/bench_arms.py [--arms ur3 ur5 ...] [--seeds 5] [--m 100]
-[--variants default ...] [--state FILE] [--fresh | --fresh-variants V ...] [--sweep DIR
-[--workers N]]``; writes the ``arms`` section of benchmarks/RESULTS.md after every run. With
+[--variants default ...] [--effects rigid|typical] [--state FILE] [--fresh | --fresh-variants V ...]
+[--sweep DIR [--workers N]]``; writes the ``arms`` section of benchmarks/RESULTS.md (``arms_typical``
+with ``--effects typical``) after every run. With
 ``--sweep`` the missing runs are the cells of ``benchmarks/sweeps/arms.toml`` (the variant's
 options added), run on Dask into ``DIR/<variant>`` (resumable there too); without it, one after
 another in this process, the variants of an arm and seed sharing its training logs.
 
 Every run is ``gp-ctc run gp-offline-unknown --robot ARM --seed S --active-points M`` with the
 library's defaults (encoder sensing, rigid plant, training data from logs of the nominal
-controller); a *variant* changes named options only (``VARIANTS``), the same for every arm. The
+controller), or with ``--effects typical`` on a plant with friction, armature, a payload,
+saturation and lag scaled from each arm's URDF (docs/plant.md); a *variant* changes named
+options only (``VARIANTS``), the same for every arm. The
 training logs depend on the arm and seed alone, so the variants of one arm and seed share them.
 Per run: the improvement per joint, the held-out nMSE and ±2σ coverage, and the posterior's
 tracking-error bound beside the measured error.
@@ -19,7 +22,7 @@ Targets (issue 18): on every arm and seed no joint worse than the nominal model 
 held-out coverage within [90 %, 99 %] on every joint.
 
 The finished runs are kept in a JSON file in the repository (``--state``, default
-benchmarks/state/arms-m<M>.json), written whole after every run: the study takes hours on two
+benchmarks/state/arms-m<M>[-typical].json), written whole after every run: the study takes hours on two
 cores, and a re-run, in this session or a later one, finishes only what is missing.
 """
 
@@ -55,6 +58,8 @@ VARIANTS: dict[str, dict] = {
     "accel-v": {"gp_query": "desired_velocity", "residual_basis": "acceleration"},
     "accel-ff": {"gp_query": "desired", "residual_basis": "acceleration"},
     "combined-ff": {"gp_query": "desired", "residual_basis": "combined"},
+    "rb-mean": {"prior_mean": "rigid_body+friction"},
+    "rb-mean-ff": {"prior_mean": "rigid_body+friction", "gp_query": "desired"},
 }
 """Option sets, the same for every arm: ``default`` the library's defaults."""
 
@@ -76,9 +81,9 @@ def _shared_datasets(scenario, arms, config, opts, extra, progress):
 _offline._datasets = _shared_datasets
 
 
-def run_one(arm: str, seed: int, m: int, variant: str, work: Path) -> dict:
+def run_one(arm: str, seed: int, m: int, variant: str, work: Path, effects: str = "rigid") -> dict:
     """One gp-offline-unknown run; the figures the tables need."""
-    config = RunConfig(robot=arm, seed=seed, active_points=m, replay=False,
+    config = RunConfig(robot=arm, seed=seed, active_points=m, replay=False, effects=effects,
                        options=dict(VARIANTS[variant]))
     return record(run_scenario(SCENARIO, config, work / f"{arm}-{seed}-{variant}"))
 
@@ -102,6 +107,8 @@ def run_as_sweep(args, state: State, variant: str) -> None:
     if not missing:
         return
     options = {k: v.replace("_", "-") for k, v in VARIANTS[variant].items()}
+    if args.effects != "rigid":
+        options["effects"] = args.effects
     spec = spec_with("arms", robots=sorted({a for a, _ in missing}, key=args.arms.index),
                      seeds=sorted({s for _, s in missing}), active_points=[args.m], options=options)
     result = run_sweep(spec, args.sweep / variant, args.workers,
@@ -171,14 +178,19 @@ def markdown(args, state: State) -> str:
                         + f" | {ratio} (≥ {inside:.0%}) | "
                         f"{r['fit_seconds']:.0f} |")
     command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
-               f"--variants {' '.join(args.variants)}")
-    return f"""## Arms nobody tuned for: gp-offline-unknown on the example-robot-data arms \
+               f"--variants {' '.join(args.variants)}"
+               + ("" if args.effects == "rigid" else f" --effects {args.effects}"))
+    plant = ("rigid plant" if args.effects == "rigid" else
+             "`--effects typical`: friction, armature, payload, saturation and lag scaled from the "
+             "arm's URDF")
+    title = "" if args.effects == "rigid" else ", on typical plant effects"
+    return f"""## Arms nobody tuned for: gp-offline-unknown on the example-robot-data arms{title} \
 (`benchmarks/bench_arms.py`)
 
 {machine_line()}; `{command}` ({minutes:.0f} min of runs). {progress}
 
 Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}` with the library's
-defaults (encoder sensing, rigid plant, training data from logs of the nominal controller; each
+defaults (encoder sensing, {plant}, training data from logs of the nominal controller; each
 seed a different real arm) and the variant's options, the same for every arm. Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
 fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ.
@@ -205,8 +217,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--m", type=int, default=100)
     parser.add_argument("--variants", nargs="+", default=["default"], choices=list(VARIANTS))
+    parser.add_argument("--effects", choices=["rigid", "typical"], default="rigid",
+                        help="the real plant: the real URDF alone (default) or typical effects")
     parser.add_argument("--state", type=Path, default=None,
-                        help="finished-runs JSON (default benchmarks/state/arms-m<M>.json)")
+                        help="finished-runs JSON (default benchmarks/state/arms-m<M>[-typical].json)")
     parser.add_argument("--fresh", action="store_true", help="ignore finished runs in --state")
     parser.add_argument("--fresh-variants", nargs="+", default=[], choices=list(VARIANTS),
                         help="run these variants' runs of --arms again (drop them from --state first)")
@@ -214,7 +228,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, help="with --sweep: Dask worker processes")
     parser.add_argument("--results", type=Path, default=None, help="results file (default RESULTS.md)")
     args = parser.parse_args()
-    state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}.json", args.fresh)
+    suffix = "" if args.effects == "rigid" else f"-{args.effects}"
+    section = f"arms{suffix.replace('-', '_')}"
+    state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}{suffix}.json", args.fresh)
     results = {} if args.results is None else {"path": args.results}
     for key in [k for k in state.runs if k.split("/")[0] in args.arms
                 and k.rsplit("/", 1)[-1] in args.fresh_variants]:
@@ -222,7 +238,7 @@ def main() -> None:
     if args.sweep is not None:
         for variant in args.variants:
             run_as_sweep(args, state, variant)
-            write_section("arms", markdown(args, state), **results)
+            write_section(section, markdown(args, state), **results)
     with tempfile.TemporaryDirectory() as tmp:
         for arm in args.arms:  # arm by arm, seed by seed: the variants share the logs
             for seed in range(args.seeds):
@@ -233,7 +249,7 @@ def main() -> None:
                     print(f"[bench_arms] {key}: running", file=sys.stderr, flush=True)
                     start = time.perf_counter()
                     try:
-                        value = run_one(arm, seed, args.m, variant, Path(tmp))
+                        value = run_one(arm, seed, args.m, variant, Path(tmp), args.effects)
                     except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the study goes on
                         traceback.print_exc()
                         value = {"error": f"{type(exc).__name__}: {exc}".splitlines()[0][:200]}
@@ -242,8 +258,8 @@ def main() -> None:
                     shown = value.get("error") or np.round(value["improvement"], 2).tolist()
                     print(f"[bench_arms] {key}: {shown} ({value['seconds']:.0f} s)", file=sys.stderr,
                           flush=True)
-                    write_section("arms", markdown(args, state), **results)
-    write_section("arms", markdown(args, state), **results)
+                    write_section(section, markdown(args, state), **results)
+    write_section(section, markdown(args, state), **results)
     print(markdown(args, state))
 
 
