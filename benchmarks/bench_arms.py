@@ -96,6 +96,7 @@ def record(metrics: dict) -> dict:
             "rms": metrics["tracking"]["rms_error"], "test_nmse": gp["test_nmse"],
             "coverage": gp["test_coverage_2sigma"], "bound": gp["error_bound"],
             "log_coverage": logs.get("coverage_2sigma"), "log_nmse": logs.get("nmse"),
+            "left_out": [g["gp"] for g in gp.get("left_out") or []],
             "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
             "realtime_factor": metrics["timing"]["realtime_factor"],
             "seconds": metrics["timing"]["wall_seconds"]}

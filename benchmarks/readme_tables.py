@@ -276,6 +276,21 @@ def _sweep(sections: dict[str, str], link: str) -> str:
     return _markdown(table.header, table.rows) + "\n\n" + _source(sections, ["sweep"], link)
 
 
+def _arms(sections: dict[str, str], link: str) -> str:
+    """Arms nobody tuned for: each variant's verdicts on the rigid plant (section ``arms``) and on
+    typical plant effects (``arms_typical``, when measured)."""
+    names = [n for n in ("arms", "arms_typical") if n in sections] or ["arms"]
+    keep = ("variant", "options", "runs", "no joint below", "≥ 3×", "coverage in", "lowest")
+    header, rows = None, []
+    for name in names:
+        table = _tables(sections, name)[0]
+        cols = [table.column(k) for k in keep]
+        header = ("plant",) + tuple(table.header[c] for c in cols)
+        plant = "rigid" if name == "arms" else "typical effects"
+        rows += [(plant,) + tuple(r[c] for c in cols) for r in table.rows]
+    return _markdown(header, rows) + "\n\n" + _source(sections, names, link)
+
+
 def _scenarios(sections: dict[str, str], link: str) -> str:
     """Every registered scenario with its description and default sensing (the registry, not
     RESULTS.md: there is no second list of scenarios)."""
@@ -297,6 +312,7 @@ BLOCKS: dict[str, Callable[[dict[str, str], str], str]] = {
     "table:gp-peers": _gp_peers,
     "table:replay": _replay,
     "table:sweep": _sweep,
+    "table:arms": _arms,
 }
 
 

@@ -84,6 +84,10 @@ def _cmd_run(args) -> int:
     gain = "" if better is None else f", improvement [{', '.join(f'{b:.3g}' for b in better)}]x"
     print(f"{args.scenario}: RMS error [{rms}] rad{gain}, "
           f"{metrics['timing']['realtime_factor']:.0f}x real time -> {out}")
+    for gate in (metrics.get("gp") or {}).get("left_out") or []:
+        print(f"gp-ctc: joint {gate['joint'] + 1}'s GP ({gate['basis']} basis) left out: on the held-out "
+              f"logs its mean moved the targets away (error ratio {gate['error_ratio']:.3g} with it / "
+              f"without it, z = {gate['harm_z']:.2g})", file=sys.stderr)
     worse = [j for j, b in enumerate(better or []) if b < 1.0]
     if worse:
         names = ", ".join(f"{j + 1} ({better[j]:.2g}x)" for j in worse)

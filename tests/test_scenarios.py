@@ -54,6 +54,8 @@ def test_gp_scenarios_improve_tracking_on_every_joint(name, tmp_path):
         logs = gp["held_out_logs"]  # encoder sensing: training data, and this check, from logs
         assert logs["n"] > 0 and len(logs["nmse"]) == 2
         assert all(0.0 <= c <= 1.0 for c in logs["coverage_2sigma"])
+        assert len(logs["error_ratio"]) == len(logs["harm_z"]) == 2
+        assert gp["left_out"] == [g for g in range(2) if logs["harm_z"][g] > 3.0]
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["improvement"] == pytest.approx(metrics["improvement"])
 

@@ -15,7 +15,7 @@ from ..sim.simulation import Rollout, simulate
 from ..trajectory import Trajectory
 from .combined import CombinedResidual
 from .dataset import ResidualData, random_training_trajectories, residual_dataset
-from .diagnostics import held_out_log_check
+from .diagnostics import held_out_log_check, leave_out_unhelpful
 from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
 from .residual import GPResidual
@@ -145,6 +145,8 @@ def offline_result(
         residual = GPResidual(arms.nominal.nv, opts.feature, config.active_points,
                               basis=opts.residual_basis, arm=arms.nominal, **settings).fit(data)
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
+    check = None if held_logs is None else held_out_log_check(residual, held_logs)
+    left_out = [] if check is None else leave_out_unhelpful(residual, check)
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)
@@ -154,6 +156,7 @@ def offline_result(
     gp = gp_block(residual, rollout, len(data), selection, test, opts)
     gp["noise_std"] = np.asarray(data.noise_std).tolist()
     gp["target_estimation"] = errors
-    gp["held_out_logs"] = None if held_logs is None else held_out_log_check(residual, held_logs)
+    gp["held_out_logs"] = check
+    gp["left_out"] = left_out
     gp["error_bound"] = bound_summary(rollout, bound)
     return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp, error_bound=bound)

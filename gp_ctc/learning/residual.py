@@ -87,6 +87,7 @@ class GPResidual:
         self._map = POINT_MAPS[feature]  # one-point feature map of the control step
         self.offset = np.zeros(self.nv)  # per-joint mean of the fitted targets [N m]
         self._has_data = False
+        self.applied = np.ones(self.nv, dtype=bool)  # False: the GP's mean is left out (leave_out)
 
     @property
     def gps(self) -> list[SparseGP]:
@@ -180,6 +181,24 @@ class GPResidual:
         return self.model.output_pending(joint)
 
     # ------------------------------------------------------------------ prediction
+    def leave_out(self, gps: Sequence[int]) -> None:
+        """Stop applying these GPs' means (indices into :attr:`gps`): their own-basis mean
+        becomes 0 and their std sqrt(σ² + μ²), the error of leaving μ out if the GP is right.
+        The prior mean, if any, stays."""
+        for j in gps:
+            if not 0 <= int(j) < self.nv:
+                raise InputError(f"no GP {j}: the residual has {self.nv}")
+            self.applied[int(j)] = False
+
+    def _gated(self, mean: np.ndarray, std: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
+        """Own-basis mean and std with the left-out GPs' means removed (new arrays only then)."""
+        if self.applied.all():
+            return mean, std
+        out = ~self.applied
+        if std is not None:
+            std = np.where(out, np.hypot(std, mean), std)
+        return np.where(out, 0.0, mean), std
+
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -194,6 +213,7 @@ class GPResidual:
         else:  # all joints in one stacked evaluation, rebuilt after each fit or update
             mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
             mean += self.offset
+            mean, std = self._gated(mean, std)
             if self._basis is not None:
                 mean, std = self._basis.mean_one(q, mean), self._basis.std_one(q, std)
         if self.prior_mean is not None:
@@ -210,6 +230,7 @@ class GPResidual:
         else:
             mean = self.model.predict_mean_point(self._map(q, dq, v))
             mean += self.offset
+            mean, _ = self._gated(mean, None)
             if self._basis is not None:
                 mean = self._basis.mean_one(q, mean)
         if self.prior_mean is not None:
@@ -222,6 +243,7 @@ class GPResidual:
         """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
         mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
         mean += self.offset
+        mean, std = self._gated(mean, std)
         if self._basis is not None:
             mean, std = self._basis.torques(q, mean, std)
         if self.prior_mean is not None:
@@ -233,15 +255,16 @@ class GPResidual:
     def own_basis_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
         """The GPs' mean (with the offset) and latent std in their own basis, (nv,) each: N m
-        in the torque basis, rad/s² in the acceleration basis; no prior mean, no mapping."""
+        in the torque basis, rad/s² in the acceleration basis; no prior mean, no mapping; the
+        left-out GPs' means removed."""
         mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
-        return mean + self.offset, std
+        return self._gated(mean + self.offset, std)
 
     def own_basis(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`own_basis_step` for batches of states (n, nv); each result (n, nv)."""
         mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
-        return mean + self.offset, std
+        return self._gated(mean + self.offset, std)
 
     def own_basis_targets(self, data: ResidualData) -> np.ndarray:
         """What the GPs learn from ``data``'s measured residuals, (n, nv): after the (fitted)

@@ -36,6 +36,7 @@ def save_residual(residual: GPResidual, folder: str | os.PathLike) -> Path:
     meta = {"format_version": RESIDUAL_FORMAT, "nv": residual.nv, "feature": residual.feature,
             "n_active": residual.n_active, "fit_seconds": residual.fit_seconds,
             "offset": residual.offset.tolist(), "basis": residual.basis,
+            "applied": residual.applied.tolist(),
             "prior_mean": None if residual.prior_mean is None else residual.prior_mean.to_dict()}
     write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
     return folder
@@ -103,6 +104,10 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
     out.fit_seconds = float(fit_seconds)
     out._has_data = all(gp.d_ is not None for gp in gps)
     out.offset = offset.copy()
+    applied = meta.get("applied", [True] * nv)
+    if not (isinstance(applied, list) and len(applied) == nv and all(isinstance(a, bool) for a in applied)):
+        raise InputError(f"{path}: field 'applied' must be a list of {nv} true/false values")
+    out.applied = np.array(applied, dtype=bool)
     described = meta.get("prior_mean")
     if described is not None:
         if not isinstance(described, dict) or described.get("kind") != "rigid_body":
