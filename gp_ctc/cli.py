@@ -93,7 +93,8 @@ def _cmd_run(args) -> int:
         names = ", ".join(f"{j + 1} ({better[j]:.2g}x)" for j in worse)
         print(f"gp-ctc: warning: the GP correction made joint {names} track worse than the nominal "
               "model alone; docs/uncertainty.md has the mechanism and the options "
-              "(--residual-basis acceleration, --gp-query desired)", file=sys.stderr)
+              "(--prior-mean rigid-body+friction, --residual-basis combined --gp-query desired)",
+              file=sys.stderr)
     return EXIT_OK
 
 
