@@ -10,8 +10,8 @@ another in this process, the variants of an arm and seed sharing its training lo
 
 Every run is ``gp-ctc run gp-offline-unknown --robot ARM --seed S --active-points M`` with the
 library's defaults (encoder sensing, rigid plant, training data from logs of the nominal
-controller), or with ``--effects typical`` on a plant with friction, armature, a payload,
-saturation and lag scaled from each arm's URDF (docs/plant.md); a *variant* changes named
+controller), or with ``--effects typical`` on a plant with friction, armature, a payload
+and lag scaled from each arm's URDF (docs/plant.md); a *variant* changes named
 options only (``VARIANTS``), the same for every arm. The
 training logs depend on the arm and seed alone, so the variants of one arm and seed share them.
 Per run: the improvement per joint, the held-out nMSE and ±2σ coverage, and the posterior's
@@ -182,7 +182,7 @@ def markdown(args, state: State) -> str:
                f"--variants {' '.join(args.variants)}"
                + ("" if args.effects == "rigid" else f" --effects {args.effects}"))
     plant = ("rigid plant" if args.effects == "rigid" else
-             "`--effects typical`: friction, armature, payload, saturation and lag scaled from the "
+             "`--effects typical`: friction, armature, payload and lag scaled from the "
              "arm's URDF")
     title = "" if args.effects == "rigid" else ", on typical plant effects"
     return f"""## Arms nobody tuned for: gp-offline-unknown on the example-robot-data arms{title} \

@@ -88,7 +88,8 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--effects", default="rigid", metavar="rigid|full|typical|FILE.toml",
                    help="what the real arm has beyond its URDF: nothing (rigid, default), the "
                         "arm's documented friction, armature, payload, saturation and lag (full: "
-                        "2R, UR5, Panda), the same effects scaled from any arm's URDF (typical), "
+                        "2R, UR5, Panda), friction, armature, payload and lag scaled from any arm's URDF "
+                        "(typical), "
                         "or a plant description")
     p.add_argument("--log", type=Path, metavar="FILE.csv|FILE.npz",
                    help="write what the sensors reported during the run")

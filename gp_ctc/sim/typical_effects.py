@@ -17,7 +17,10 @@ identified friction (Gaz et al., RA-L 2019; docs/plant.md):
   Panda's rule).
 - Payload: 5 % of the arm's link mass, 5 cm along the z axis of the last joint's body frame,
   the inertia of a uniform 10 cm cube of that mass (the UR5's 1.5 kg is 7 % of its 21 kg).
-- Saturation at the URDF effort limits; first-order actuator lag of 2 ms.
+- First-order actuator lag of 2 ms; no saturation. Example-robot-data's effort limits are not
+  all an actuator's: the Bravo 7's 9 N m cannot hold its own arm against gravity, and the Talos
+  arm's 22 N m on its first joint were demanded 7-fold along its unseen motion; clipping there
+  measures the URDF, not the controller (a ``full`` set or a FILE.toml can saturate).
 """
 
 from __future__ import annotations
@@ -69,7 +72,7 @@ def typical_effects(robot: RobotModel) -> PlantEffects:
         armature=tuple(ARMATURE_SHARE * np.diag(mass_matrix)),
         payload=Payload(_last_body_frame(robot), payload_mass, (0.0, 0.0, PAYLOAD_OFFSET),
                         (side, 0.0, 0.0, side, 0.0, side)),
-        saturation=True, lag=LAG, joints=tuple(robot.joint_names), name=name)
+        saturation=False, lag=LAG, joints=tuple(robot.joint_names), name=name)
 
 
 def _reference_pose(robot: RobotModel) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""`--effects typical`: one rule gives any arm friction, armature, a payload, saturation and lag."""
+"""`--effects typical`: one rule gives any arm friction, armature, a payload and lag."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def test_every_example_arm_gets_every_effect_within_the_cap(arm):
     robot = load_nominal_arm(arm)
     e = typical_effects(robot).resolve(robot)
     assert e.name == f"typical:{arm}" and load_effects("typical", arm, robot) == typical_effects(robot)
-    assert min(e.coulomb) > 0 and min(e.armature) > 0 and e.saturation and e.lag == 0.002
+    assert min(e.coulomb) > 0 and min(e.armature) > 0 and not e.saturation and e.lag == 0.002
     assert e.payload.frame in [f.name for f in robot.model.frames] and e.payload.mass > 0
     dry = np.add(e.coulomb, e.stribeck)
     accel = dry * np.diag(np.linalg.inv(robot.mass_matrix(robot.reference_configuration)))
