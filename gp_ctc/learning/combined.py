@@ -116,9 +116,7 @@ class CombinedResidual:
         mean, std = combine_bases(self._arm.mass_matrix(q), *self.torque.own_basis_step(q, dq, v),
                                   *self.acceleration.own_basis_step(q, dq, v))
         if self.prior_mean is not None:
-            prior, var = self.prior_mean.predict_one_var(q, dq, v)
-            mean += prior
-            std = np.sqrt(np.square(std) + var)
+            mean, std = self.prior_mean.add_one(mean, std, q, dq, v)
         return mean, std
 
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
@@ -130,9 +128,7 @@ class CombinedResidual:
         for k, qk in enumerate(np.asarray(q, dtype=np.float64)):
             mean[k], std[k] = combine_bases(self._arm.mass_matrix(qk), mt[k], st[k], mz[k], sz[k])
         if self.prior_mean is not None:
-            prior, var = self.prior_mean.predict_var(q, dq, ddq)
-            mean += prior
-            std = np.sqrt(np.square(std) + var)
+            mean, std = self.prior_mean.add(mean, std, q, dq, ddq)
         return mean, std
 
     def test_nmse(self, data: ResidualData) -> list[float]:

@@ -61,9 +61,9 @@ def _one_basis(residual: GPResidual, data: ResidualData) -> dict[str, list[float
 
 def held_out_log_check(residual: GPResidual | CombinedResidual, data: ResidualData) -> dict:
     """``{"n": samples, "nmse": [...], "coverage_2sigma": [...], "error_ratio": [...],
-    "harm_z": [...]}``, one
-    entry per GP (for the combined residual the torque GPs', then the acceleration GPs'), on
-    held-out log data; of the GPs as they are applied (see :func:`leave_out_unhelpful`)."""
+    "harm_z": [...]}``, one entry per GP (for the combined residual the torque GPs', then the
+    acceleration GPs'), on held-out log data, for the GPs as currently applied (offline runs
+    check before :func:`leave_out_unhelpful`)."""
     out: dict = {"n": len(data), "nmse": [], "coverage_2sigma": [], "error_ratio": [], "harm_z": []}
     for part in _parts(residual):
         for key, values in _one_basis(part, data).items():

@@ -211,15 +211,11 @@ class GPResidual:
         if not self._has_data:
             mean, std = np.zeros(self.nv), np.zeros(self.nv)
         else:  # all joints in one stacked evaluation, rebuilt after each fit or update
-            mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
-            mean += self.offset
-            mean, std = self._gated(mean, std)
+            mean, std = self.own_basis_step(q, dq, v)
             if self._basis is not None:
                 mean, std = self._basis.mean_one(q, mean), self._basis.std_one(q, std)
         if self.prior_mean is not None:
-            prior, var = self.prior_mean.predict_one_var(q, dq, v)
-            mean += prior
-            std = np.sqrt(np.square(std) + var)
+            mean, std = self.prior_mean.add_one(mean, std, q, dq, v)
         return mean, std
 
     def predict_mean_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -241,15 +237,11 @@ class GPResidual:
         self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Mean and latent std [N m] for batches of states (n, nv); each result (n, nv)."""
-        mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
-        mean += self.offset
-        mean, std = self._gated(mean, std)
+        mean, std = self.own_basis(q, dq, ddq)
         if self._basis is not None:
             mean, std = self._basis.torques(q, mean, std)
         if self.prior_mean is not None:
-            prior, var = self.prior_mean.predict_var(q, dq, ddq)
-            mean += prior
-            std = np.sqrt(np.square(std) + var)
+            mean, std = self.prior_mean.add(mean, std, q, dq, ddq)
         return mean, std
 
     def own_basis_step(self, q: np.ndarray, dq: np.ndarray, v: np.ndarray
@@ -258,13 +250,15 @@ class GPResidual:
         in the torque basis, rad/s² in the acceleration basis; no prior mean, no mapping; the
         left-out GPs' means removed."""
         mean, std = self.model.point_predictor().predict(self._map(q, dq, v))
-        return self._gated(mean + self.offset, std)
+        mean += self.offset
+        return self._gated(mean, std)
 
     def own_basis(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`own_basis_step` for batches of states (n, nv); each result (n, nv)."""
         mean, std = self.model.predict(self.inputs(q, dq, ddq), return_std=True)
-        return self._gated(mean + self.offset, std)
+        mean += self.offset
+        return self._gated(mean, std)
 
     def own_basis_targets(self, data: ResidualData) -> np.ndarray:
         """What the GPs learn from ``data``'s measured residuals, (n, nv): after the (fitted)

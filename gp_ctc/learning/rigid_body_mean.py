@@ -121,6 +121,21 @@ class RigidBodyMean:
             mean[k], var[k] = self.predict_one_var(*s)
         return mean, var
 
+    def add_one(self, mean: np.ndarray, std: np.ndarray, q: np.ndarray, dq: np.ndarray,
+                ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A residual's mean and std [N m], (nv,) each, with this mean added under them: mean in
+        place, std as sqrt(std² + the parameters' variance), a new array."""
+        prior, var = self.predict_one_var(q, dq, ddq)
+        mean += prior
+        return mean, np.sqrt(np.square(std) + var)
+
+    def add(self, mean: np.ndarray, std: np.ndarray, q: np.ndarray, dq: np.ndarray,
+            ddq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`add_one` for batches (n, nv)."""
+        prior, var = self.predict_var(q, dq, ddq)
+        mean += prior
+        return mean, np.sqrt(np.square(std) + var)
+
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
         return np.array([self.predict_one(*s) for s in zip(q, dq, ddq, strict=True)]).reshape(
