@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -62,6 +64,23 @@ def reoptimize_job(job: ReoptimizeJob) -> tuple[dict, float]:
     if not (np.all(np.isfinite(values)) and np.all(values > 0.0)):
         raise NumericalError(f"re-optimisation returned invalid hyperparameters {params}")
     return params, time.perf_counter() - start
+
+
+def _flat(run: Callable[[ReoptimizeJob], tuple[dict, float]],
+          job: ReoptimizeJob) -> tuple[list[float], float]:
+    """``run(job)`` (:func:`reoptimize_job`) in the worker, the hyperparameters as plain floats
+    ``[*lengthscales, signal_var, noise_var]``: the control thread unpickles that reply in
+    ~7 µs (~40 µs with an array, out of cache: the step that receives it)."""
+    params, seconds = run(job)
+    values = [*np.asarray(params["lengthscales"], float).tolist(), float(params["signal_var"]),
+              float(params["noise_var"])]
+    return values, seconds
+
+
+def _unflat(values: list[float]) -> dict:
+    """The hyperparameters :func:`_flat` flattened."""
+    return {"lengthscales": np.array(values[:-2]), "signal_var": values[-2],
+            "noise_var": values[-1]}
 
 
 # ---------------------------------------------------------------------------- the schedule
@@ -151,8 +170,9 @@ class Reoptimizer:
         self.stats.late.append(0)
         return params
 
-    def submit(self, n: int, job: ReoptimizeJob) -> None:
-        """Start ``job`` at update ``n`` (skipped if one is pending)."""
+    def submit(self, n: int, job: ReoptimizeJob, send: bool = True) -> None:
+        """Start ``job`` at update ``n`` (skipped if one is pending); ``background`` with
+        ``send=False`` only pickles it: :meth:`send` hands it to the worker."""
         if self._pending is not None:
             self.stats.skipped += 1
             return
@@ -166,10 +186,16 @@ class Reoptimizer:
             return
         try:
             worker = shared_worker()
-            self._pending = _Pending(n + self.delay, worker, worker.submit(reoptimize_job, job),
-                                     None)
+            self._pending = _Pending(n + self.delay, worker,
+                                     worker.submit(partial(_flat, reoptimize_job), job, send), None)
         except Exception as exc:  # noqa: BLE001 - no worker: count it, keep learning
             self.failed(exc)
+
+    def send(self) -> None:
+        """Hand a submitted ``background`` job to the worker now (if it is idle; otherwise it
+        goes when the worker has finished the jobs before it)."""
+        if self._pending is not None and self._pending.worker is not None:
+            self._pending.worker.pump()
 
     def take_due(self, n: int) -> tuple[dict, int] | None:
         """At update ``n``, a finished result that is due, as ``(params, planned update)``
@@ -184,7 +210,7 @@ class Reoptimizer:
             if done is None:
                 return None
             ok, value = done
-            outcome = value if ok else _WorkerError(value)
+            outcome = (_unflat(value[0]), value[1]) if ok else _WorkerError(value)
         self._pending = None
         if isinstance(outcome, Exception):
             self.failed(outcome)

@@ -1,7 +1,7 @@
 """Compiled kernels (Numba) for the control step's small dense work: triangular solves with one
 right-hand side, rank-one Cholesky up- and downdates in O(m²), the RBF kernel column of one
-input, the means of stacked posteriors, and the online window's entry and an insertion's two
-stages.
+input, the means of stacked posteriors, and the online window's entry, an insertion's and a
+deletion's two stages.
 
 At the control loop's sizes (m ≈ 50) each NumPy or LAPACK call costs a few microseconds of
 wrapper around well under a microsecond of arithmetic, and an update was ~30 of them
@@ -19,7 +19,9 @@ import numpy as np
 
 __all__ = [
     "appended_factors",
+    "chol_delete_into",
     "chol_rank1_inplace",
+    "deleted_lm",
     "insertion_row",
     "periodic_features",
     "rbf_column",
@@ -95,6 +97,52 @@ def chol_rank1_inplace(L, x, sign):  # pragma: no cover - compiled
             lik = (L[i, k] + sign * s * x[i]) / c
             L[i, k] = lik
             x[i] = c * x[i] - s * lik
+    return True
+
+
+@numba.njit("boolean(f8[:, :], i8, f8[:, :], f8[:])", **_JIT)
+def chol_delete_into(L, i, out, x):  # pragma: no cover - compiled
+    """The lower factor of ``A`` with row and column ``i`` removed, from the factor ``L``
+    (m, m) of ``A``, into ``out`` (m − 1, m − 1): the rows and columns other than ``i`` copied,
+    the trailing block given a rank-one update with ``L``'s column ``i`` below the diagonal
+    (:func:`chol_rank1_inplace`). ``x`` (m,) scratch. Returns False if that update fails."""
+    m = L.shape[0]
+    for r in range(m - 1):
+        rs = r + (r >= i)
+        for c in range(m - 1):
+            out[r, c] = L[rs, c + (c >= i)] if c <= r else 0.0
+    n = m - 1 - i
+    for k in range(n):
+        x[k] = L[i + 1 + k, i]
+    return n == 0 or chol_rank1_inplace(out[i:, i:], x[:n], 1.0)
+
+
+@numba.njit("boolean(f8[:, :], f8[:, :], i8, f8[:, :], f8[:, :], f8[:, :], f8[:])", **_JIT)
+def deleted_lm(L, LM, i, L_new, A, LM_out, x):  # pragma: no cover - compiled
+    """``L_M`` after the deletion of active point ``i`` (a deletion's second stage), into
+    ``LM_out`` (m − 1, m − 1): ``L L_M`` (the factor of ``A = L M Lᵀ``, both lower (m, m)) into
+    ``A`` (m, m) scratch, its row and column ``i`` removed (:func:`chol_delete_into`), then
+    ``L_new⁻¹`` of that by forward substitution (``L_new`` (m − 1, m − 1), the shrunk ``L``).
+    ``x`` (m,) scratch. Returns False if the update fails or a pivot is zero."""
+    m = L.shape[0]
+    for r in range(m):  # row by row, so that the inner loops run along rows
+        for c in range(m):
+            A[r, c] = 0.0
+        for k in range(r + 1):
+            lrk = L[r, k]
+            for c in range(k + 1):
+                A[r, c] += lrk * LM[k, c]
+    if not chol_delete_into(A, i, LM_out, x):
+        return False
+    for r in range(m - 1):  # row r of L_new⁻¹ LM_out from the rows above it (all lower)
+        for k in range(r):
+            lrk = L_new[r, k]
+            for c in range(k + 1):
+                LM_out[r, c] -= lrk * LM_out[k, c]
+        if L_new[r, r] == 0.0:
+            return False
+        for c in range(r + 1):
+            LM_out[r, c] /= L_new[r, r]
     return True
 
 
@@ -309,6 +357,8 @@ def _warm_up() -> None:
     trsv_lower_t(mat, one, vec)
     solve_factored(mat, mat, one, vec)
     chol_rank1_inplace(np.eye(1), np.zeros(1), 1.0)
+    chol_delete_into(np.eye(2), 0, np.empty((1, 1)), np.empty(2))
+    deleted_lm(np.eye(2), np.eye(2), 0, np.eye(1), np.empty((2, 2)), np.empty((1, 1)), np.empty(2))
     rbf_column(one, mat, one, 1.0, vec)
     Z, W, scale = np.zeros((1, 1, 1)), np.zeros((1, 1)), np.ones((1, 1))
     stack_write(Z, W, scale, 0, mat, one, one, 1.0, 1e100)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import minimize
 
@@ -51,11 +53,11 @@ def check_params(params: dict, d: int) -> dict:
         ls = np.full(d, ls[0])
     if ls.shape != (d,):
         raise InputError(f"params['lengthscales'] has shape {ls.shape}, expected ({d},)")
-    out = {"lengthscales": ls.copy()}
-    for key in ("signal_var", "noise_var"):
-        out[key] = float(params[key])
-    vals = np.r_[ls, out["signal_var"], out["noise_var"]]
-    if not np.all(np.isfinite(vals)) or np.any(vals <= 0.0):
+    out = {"lengthscales": ls.copy(), "signal_var": float(params["signal_var"]),
+           "noise_var": float(params["noise_var"])}
+    # plain floats: this checks each re-optimisation's result inside a control step
+    values = [*ls.tolist(), out["signal_var"], out["noise_var"]]
+    if not all(v > 0.0 and math.isfinite(v) for v in values):
         raise InputError(f"params must be finite and positive, got {params}")
     return out
 

@@ -99,9 +99,14 @@ def _state_arrays(st: SparseGPState, p: str) -> dict:
     if st.posterior is not None:
         out.update({f"{p}post/{k}": np.asarray(v) for k, v in st.posterior._asdict().items()})
     if st.online is not None:
-        for fld in dataclasses.fields(OnlineState):
+        for fld in _saved_fields():
             out[f"{p}online/{fld.name}"] = np.asarray(getattr(st.online, fld.name))
     return out
+
+
+def _saved_fields() -> list[dataclasses.Field]:
+    """The :class:`OnlineState` fields a file holds (not its scratch buffers)."""
+    return [f for f in dataclasses.fields(OnlineState) if not f.metadata.get("scratch")]
 
 
 def _state_from(arrs: dict, p: str) -> SparseGPState:
@@ -117,7 +122,7 @@ def _state_from(arrs: dict, p: str) -> SparseGPState:
     if f"{p}online/Xa" in arrs:
         if f"{p}online/LM" not in arrs:  # format version 1: L_A = L L_M
             arrs = {**arrs, f"{p}online/LM": solve_lower(arrs[f"{p}online/L"], arrs[f"{p}online/LA"])}
-        vals = {f.name: np.array(arrs[f"{p}online/{f.name}"]) for f in dataclasses.fields(OnlineState)}
+        vals = {f.name: np.array(arrs[f"{p}online/{f.name}"]) for f in _saved_fields()}
         vals.update({k: float(vals[k]) for k in _FLOATS})
         online = OnlineState(**{**vals, "head": int(vals["head"]), "count": int(vals["count"])})
     if f"{p}state/tail_X" in arrs:

@@ -1,4 +1,5 @@
-"""Cholesky factors with jitter fallback, row/column append and delete, low-rank up/downdates."""
+"""Cholesky factors with jitter fallback and triangular solves (the online factor updates are
+compiled: :mod:`gp_ctc.gp.compiled`)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,6 @@ from .compiled import trsv_lower, trsv_lower_t
 
 __all__ = [
     "CholeskyError",
-    "chol_append",
-    "chol_delete",
-    "chol_rank1",
     "safe_cholesky",
     "solve_lower",
     "solve_lower_t",
@@ -130,103 +128,3 @@ def safe_cholesky(
             return L, jitter
         jitter *= 10.0
     raise CholeskyError(f"{what} is not positive definite even with jitter {jitter / 10:.3g}")
-
-
-def chol_append(
-    L: np.ndarray, a: np.ndarray, a_new: float, l_row: np.ndarray | None = None
-) -> np.ndarray:
-    """Cholesky factor of ``[[A, a], [a^T, a_new]]`` from the factor ``L`` of ``A``.
-
-    Args:
-        L: Lower factor of A, shape (m, m).
-        a: New off-diagonal column, shape (m,).
-        a_new: New diagonal element.
-        l_row: ``L^-1 a`` if the caller has it already (saves the triangular solve).
-
-    Returns:
-        Lower factor, shape (m + 1, m + 1).
-
-    Raises:
-        CholeskyError: If the Schur complement ``a_new - |L^-1 a|^2`` is not positive.
-    """
-    m = L.shape[0]
-    if l_row is None:
-        l_row = solve_lower(L, a)
-    d2 = a_new - float(l_row @ l_row)
-    if not d2 > 0.0:
-        raise CholeskyError(f"appended row makes the matrix indefinite (Schur complement {d2:.3g})")
-    out = np.zeros((m + 1, m + 1))
-    out[:m, :m] = L
-    out[m, :m] = l_row
-    out[m, m] = np.sqrt(d2)
-    return out
-
-
-_STRICT_LOWER = [np.zeros((0, 0))]  # one cached strictly-lower mask; leading blocks are reused
-
-
-def chol_rank1(L: np.ndarray, z: np.ndarray, sign: float = 1.0) -> np.ndarray:
-    """Factor of ``L L^T + sign * z z^T`` (``sign`` = +1 update, -1 downdate), no refactorisation.
-
-    With ``p = L^-1 z`` the factor is ``L @ T`` where ``T``, the Cholesky factor of
-    ``I + sign p p^T``, is ``diag(d) + tril(p b^T, -1)`` with ``1/a_j = sign + sum_{k<j} p_k^2``,
-    ``d_j = sqrt(1 + a_j p_j^2)`` and ``b_j = a_j p_j / d_j``: one triangular solve, prefix
-    sums and one matrix product, no Python loop.
-
-    Cost: O(m^2) work besides the product ``L @ T``, which is one m x m BLAS matrix product
-    (m^3 multiply-adds). An O(m^2) evaluation of that product exists (suffix sums of the columns
-    of ``L diag(p)``); it is slower below m of about 150 with NumPy and rounds differently, which
-    moves online results (docs/gp-notes.md), so it is not used.
-
-    Args:
-        L: Lower factor, shape (m, m).
-        z: Update vector, shape (m,).
-        sign: +1.0 or -1.0.
-
-    Returns:
-        Lower factor of the updated matrix, shape (m, m).
-
-    Raises:
-        CholeskyError: If a downdate would make the matrix indefinite.
-    """
-    m = L.shape[0]
-    if m == 0:
-        return L.copy()
-    p = solve_lower(L, z)
-    p2 = p * p
-    inv_a = p2.cumsum()  # the method, not np.cumsum: one Python call less on the online hot path
-    inv_a -= p2
-    inv_a += sign
-    t = p2 / inv_a
-    t += 1.0
-    if not np.minimum.reduce(t) > 0.0:
-        raise CholeskyError("rank-one downdate makes the matrix indefinite")
-    d = np.sqrt(t)
-    mask = _STRICT_LOWER[0]
-    if mask.shape[0] < m:
-        mask = _STRICT_LOWER[0] = np.tri(2 * m, 2 * m, -1)
-    T = p[:, None] * (p / (inv_a * d))  # np.outer's product, without its wrapper
-    T *= mask[:m, :m]
-    T.flat[:: m + 1] = d
-    return L @ T
-
-
-def chol_delete(L: np.ndarray, i: int) -> np.ndarray:
-    """Factor of ``A`` with row and column ``i`` removed, from the factor ``L`` of ``A``.
-
-    The trailing block gets a rank-one update with the removed column below the diagonal.
-
-    Args:
-        L: Lower factor, shape (m, m).
-        i: Index to remove.
-
-    Returns:
-        Lower factor, shape (m - 1, m - 1).
-    """
-    m = L.shape[0]
-    out = np.zeros((m - 1, m - 1))
-    out[:i, :i] = L[:i, :i]
-    out[i:, :i] = L[i + 1 :, :i]
-    if i < m - 1:
-        out[i:, i:] = chol_rank1(L[i + 1 :, i + 1 :], L[i + 1 :, i], 1.0)
-    return out

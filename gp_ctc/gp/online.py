@@ -9,8 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiled import appended_factors, insertion_row, window_entry
-from .linalg import CholeskyError, chol_delete, solve_lower
+from .compiled import appended_factors, chol_delete_into, deleted_lm, insertion_row, window_entry
+from .linalg import CholeskyError, solve_lower
 from .online_state import OnlineState, refactor, refactor_work, refresh_alpha
 from .options import MIN_COND_VAR
 from .selection import deletion_scores
@@ -66,14 +66,20 @@ def _insert_work(
 
 def _delete_work(st: OnlineState) -> Generator[None, None, None]:
     """Remove the active point with the smallest eq.-28 score: row and column ``i`` leave
-    ``L`` and ``L L_M`` (the factor of ``A``; :func:`~gp_ctc.gp.linalg.chol_delete`, a
-    rank-one update), ``L_M = L^-1 (L L_M)`` after. Two stages (the state changes in the
-    second)."""
+    ``L`` and ``L L_M`` (the factor of ``A``; each a rank-one update of the trailing block),
+    ``L_M = L⁻¹ (L L_M)`` after. Two stages, one compiled call each
+    (:func:`~gp_ctc.gp.compiled.chol_delete_into`, :func:`~gp_ctc.gp.compiled.deleted_lm`);
+    the state changes in the second."""
     i = int(np.argmin(active_deletion_scores(st)))
-    L = chol_delete(st.L, i)
-    yield
     m = len(st.ya)
-    st.L, st.LM = L, solve_lower(L, chol_delete(st.L @ st.LM, i))
+    L, x = np.empty((m - 1, m - 1)), np.empty(m)
+    if not chol_delete_into(st.L, i, L, x):
+        raise CholeskyError("the deletion's update of L failed")
+    yield
+    LM, scratch = np.empty((m - 1, m - 1)), np.empty((m, m))
+    if not deleted_lm(st.L, st.LM, i, L, scratch, LM, x):
+        raise CholeskyError("the deletion's update of L_M failed")
+    st.L, st.LM = L, LM
     st.Kbuf[i : m - 1] = st.Kbuf[i + 1 : m]
     st.b, st.Xa, st.ya, st.ids = (np.concatenate([a[:i], a[i + 1 :]])
                                   for a in (st.b, st.Xa, st.ya, st.ids))

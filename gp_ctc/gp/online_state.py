@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TypeVar
 
 import numpy as np
@@ -66,12 +66,18 @@ class OnlineState:
     valid: np.ndarray  # (w,) bool
     head: int = 0  # next slot to write
     count: int = 0  # filled slots
+    Kspare: np.ndarray | None = field(default=None, repr=False, metadata={"scratch": True})
+    """The last ``Kbuf`` a refactorisation replaced, its next one's buffer (fresh memory's page
+    faults cost ~0.3 ms in a control step); scratch, never saved."""
 
 
 def empty_state(d: int, params: dict, window: int, capacity: int = 1) -> OnlineState:
     """State with no active points and an empty window of capacity ``window``; room for
     ``capacity`` active points' kernel rows before the buffer grows (a growth inside a control
-    step copies it)."""
+    step copies it). The kernel buffer and its spare are written here (``np.full``), so that
+    their pages are mapped before a control loop starts (``np.zeros`` maps them lazily, at the
+    first write, inside a step)."""
+    rows = max(int(capacity), 1)
     return OnlineState(
         np.asarray(params["lengthscales"], float).copy(),
         float(params["signal_var"]),
@@ -84,10 +90,11 @@ def empty_state(d: int, params: dict, window: int, capacity: int = 1) -> OnlineS
         np.zeros((0, 0)),
         np.zeros(0),
         np.zeros(0),
-        np.zeros((max(int(capacity), 1), window)),
-        np.zeros((window, d)),
+        np.full((rows, window), 0.0),
+        np.full((window, d), 0.0),
         np.zeros(window),
         np.zeros(window, bool),
+        Kspare=np.full((rows, window), 0.0),
     )
 
 
@@ -101,9 +108,9 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
     """:func:`refactor` as a sequence of stages (a generator: one stage per ``next``).
 
     With ``chunk`` the kernel between the active set and the window, and its share of
-    ``M = V Vᵀ + s² I``, is computed ``chunk`` window points per stage (after a first stage for
-    ``K_I`` and its factor, before two last ones: the factor of ``M``; ``L_A``, ``b`` and
-    ``alpha``); None does everything in one stage. The state is only
+    ``M = V Vᵀ + s² I``, is computed ``chunk`` window points per stage (after three first
+    stages: ``K_I``, its factor, the kernel buffer's allocation; before two last ones: the
+    factor of ``M``; ``b`` and ``alpha``); None does everything in one stage. The state is only
     written in the last stage, so in between it is the old, consistent model, and a
     factorisation that fails (``CholeskyError``) leaves it unchanged. Nothing else may change
     the state until the generator is exhausted. ``extra = (x, y, idx)`` makes a new (windowed)
@@ -119,13 +126,22 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
         ls = np.asarray(params["lengthscales"], float).copy()
         sf2, sn2 = float(params["signal_var"]), float(params["noise_var"])
     m, w = len(ya), len(st.yw)
-    Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), w))
     active = (Xa, ya, ids)
     if m == 0:
-        _commit(st, (ls, sf2, sn2), active, Kbuf, np.zeros((0, 0)), 0.0, np.zeros((0, 0)),
-                np.zeros(0))
+        _commit(st, (ls, sf2, sn2), active, np.zeros((max(1, len(st.Kbuf)), w)),
+                np.zeros((0, 0)), 0.0, np.zeros((0, 0)), np.zeros(0))
         return
-    L, jitter = safe_cholesky(rbf(Xa, Xa, ls, sf2))
+    KI = rbf(Xa, Xa, ls, sf2)
+    if chunk is not None:
+        yield
+    L, jitter = safe_cholesky(KI)
+    if chunk is not None:
+        yield
+    Kbuf = st.Kspare
+    if Kbuf is None or Kbuf.shape != (max(m + 1, len(st.Kbuf)), w):
+        Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), w))
+    else:
+        Kbuf[:m] = 0.0  # the window's empty slots; the others are written below
     cols = np.flatnonzero(st.valid)
     step = len(cols) if chunk is None else max(1, int(chunk))
     M = np.zeros((m, m))
@@ -152,6 +168,8 @@ def _commit(st: OnlineState, params: tuple, active: tuple, Kbuf: np.ndarray, L: 
     alpha = _solve_A(L, LM, b)
     st.lengthscales, st.signal_var, st.noise_var = params
     st.Xa, st.ya, st.ids = active
+    if Kbuf is not st.Kbuf:
+        st.Kspare = st.Kbuf
     st.Kbuf, st.L, st.jitter, st.LM, st.b, st.alpha = Kbuf, L, jitter, LM, b, alpha
 
 

@@ -187,7 +187,7 @@ class OnlineUpdates:
         if not due and not auto:
             return rebuilt
         if staged:
-            yield  # the job's set-up and submission (~0.2 ms) in a stage of its own
+            yield  # the job's set-up (the window's copy, the bounds) in a stage of its own
         Xw, yw = self.window_
         params = hyper.init_params(Xw, yw) if auto else self.params_
         self._auto_params = False
@@ -203,8 +203,11 @@ class OnlineUpdates:
             rebuilt = True
         if reopt.mode != "inline" and job is not None:
             if staged:
-                yield  # sending the job to the worker (pickling the window) in a stage of its own
-            reopt.submit(self._n_updates, job)
+                yield  # pickling the job (the window) in a stage of its own
+            reopt.submit(self._n_updates, job, send=not staged)
+            if staged:
+                yield  # and sending it to the worker in another
+                reopt.send()
             rebuilt = (yield from self._apply_due_work(staged)) or rebuilt  # delay 0
         return rebuilt
 

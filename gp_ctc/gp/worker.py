@@ -107,13 +107,16 @@ class Worker:
         self._results: dict[int, tuple[bool, object]] = {}
         self.dead: str | None = None  # why the worker stopped serving
 
-    def submit(self, fn: Callable, arg) -> int:
-        """Queue ``fn(arg)`` (``fn`` picklable by reference, ``arg`` by value; pickled here, ~0.1 ms
-        for a 2R window of 400 points); returns the job's id."""
+    def submit(self, fn: Callable, arg, send: bool = True) -> int:
+        """Queue ``fn(arg)`` (``fn`` picklable by reference, ``arg`` by value; pickled here,
+        20–150 µs for a 2R window of 400 points) and, with ``send``, hand it to the worker if it
+        is idle (False leaves that to the next :meth:`pump`, so that a control loop can do the
+        two in different steps); returns the job's id."""
         job_id, self._next = self._next, self._next + 1
         payload = pickle.dumps((job_id, fn, arg), protocol=pickle.HIGHEST_PROTOCOL)
         self._queue.append((job_id, payload))
-        self.pump()
+        if send:
+            self.pump()
         return job_id
 
     def pump(self) -> None:

@@ -1,5 +1,6 @@
 """The compiled kernels against dense NumPy / SciPy references: triangular solves, rank-one
-Cholesky up- and downdates, the online window's entry and an insertion, the stacked means and the one-point
+Cholesky up- and downdates, the online window's entry, an insertion and a deletion, the stacked
+means and the one-point
 features."""
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ from scipy.linalg import solve_triangular
 
 from gp_ctc.gp.compiled import (
     appended_factors,
+    chol_delete_into,
     chol_rank1_inplace,
+    deleted_lm,
     insertion_row,
     periodic_features,
     rbf_column,
@@ -185,6 +188,35 @@ def test_an_appended_factor_that_is_not_positive_definite_is_reported():
     ok = appended_factors(L, L, np.full(3, 2.0), 1.0, np.zeros((3, 4)), np.zeros(4), 0.1,
                           np.empty((4, 4)), np.empty((4, 4)), np.empty(3))
     assert not ok
+
+
+@pytest.mark.parametrize("m", [2, 3, 9])
+def test_a_deletion_gives_the_factors_of_the_shrunk_active_set(m):
+    """chol_delete_into and deleted_lm against the dense definition: with point i removed,
+    L' = chol(K' ), the factor of K without row and column i, and L_M' = L'⁻¹ chol(A'), A' = A
+    without row and column i (A = L M Lᵀ), i.e. chol(M') with M' = L'⁻¹ A' L'⁻ᵀ."""
+    K = _factor(m, 3) @ _factor(m, 3).T
+    L = np.linalg.cholesky(K)
+    LM = _factor(m, 4)
+    A = L @ LM @ LM.T @ L.T
+    for i in range(m):
+        keep = np.delete(np.arange(m), i)
+        L_new, LM_new, x = np.full((m - 1, m - 1), 9.0), np.full((m - 1, m - 1), 9.0), np.empty(m)
+        assert chol_delete_into(L, i, L_new, x)
+        np.testing.assert_allclose(L_new, np.linalg.cholesky(K[np.ix_(keep, keep)]), rtol=1e-10,
+                                   atol=1e-12)
+        assert deleted_lm(L, LM, i, L_new, np.empty((m, m)), LM_new, x)
+        M_new = solve_triangular(L_new, solve_triangular(L_new, A[np.ix_(keep, keep)],
+                                                         lower=True).T, lower=True)
+        np.testing.assert_allclose(LM_new, np.linalg.cholesky(M_new), rtol=1e-9, atol=1e-11)
+
+
+def test_a_deletion_with_a_zero_pivot_is_reported():
+    """A shrunk L with a zero on its diagonal makes deleted_lm return False."""
+    L, LM = _factor(3), _factor(3, 1)
+    L_new = np.linalg.cholesky(L[1:, 1:] @ L[1:, 1:].T)
+    L_new[1, 1] = 0.0
+    assert not deleted_lm(L, LM, 0, L_new, np.empty((3, 3)), np.empty((2, 2)), np.empty(3))
 
 
 def test_refactor_columns_fill_the_kernel_block_and_accumulate_m():

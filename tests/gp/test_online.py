@@ -245,7 +245,7 @@ def test_a_refactorisation_in_chunks_equals_the_whole_one_and_fails_without_a_tr
         stages += 1
         np.testing.assert_array_equal(st.LM, before.LM)  # not written yet
         assert st.signal_var == before.signal_var
-    assert stages == 120 // 25 + 1 + 2  # the chunks, then M, then the commit
+    assert stages == 2 + -(-120 // 25) + 2  # K_I's factor, Kbuf, the chunks, M's factor, commit
     for name in ("L", "LM", "b", "alpha", "Kbuf"):
         np.testing.assert_allclose(getattr(st, name), getattr(whole, name), rtol=1e-10, atol=1e-12)
     assert st.signal_var == 1.3 and st.noise_var == 0.02
