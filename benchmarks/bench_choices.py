@@ -26,7 +26,8 @@ def run(seed: int) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         for feature, objective, m in itertools.product(("periodic", "raw"), ("dtc", "vfe"), (10, 50)):
             config = RunConfig(seed=seed, active_points=m, replay=False, sensors="ideal",
-                               options={"feature": feature, "objective": objective})
+                               options={"feature": feature, "objective": objective,
+                                        "prior_mean": "zero"})  # the GPs alone, as measured
             known, unknown = (run_scenario(name, config, Path(tmp) / f"{name}-{feature}-{objective}-{m}")
                               for name in ("gp-offline-known", "gp-offline-unknown"))
             rows.append(f"| {feature} | {objective} | {m} | {_fmt(known['improvement'])} | "

@@ -107,7 +107,7 @@ class MeanOnly:
 # ---------------------------------------------------------------------- the runs
 def _config(robot: str, seed: int, m: int, quick: bool, prior_mean: str = "zero",
             plant: str = "pinocchio", sensors: str | None = "encoder") -> RunConfig:
-    options = {} if prior_mean == "zero" else {"prior_mean": prior_mean}
+    options = {"prior_mean": prior_mean}  # "zero" too: not the library's default
     duration = None
     if quick:
         nv = {"planar-2r": 2, "ur5": 6, "panda": 7}.get(robot, 6)

@@ -48,6 +48,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="GP active-set size m, 1 to 2000 (default 50)")
     fit.add_argument("--seed", type=seed_flag, default=0,
                      help="seed of the held-out split and the fit (>= 0)")
+    fit.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+                     default="rigid-body+friction",
+                     help="the GPs on top of a least-squares rigid-body regressor with per-joint "
+                          "viscous and Coulomb friction (default), without the friction, or the "
+                          "GPs alone (zero)")
     add_arm_flags(fit, real=False)
     sweep = sub.add_parser("sweep", help="every combination of a spec's scenarios, robots, m and "
                                           "seeds, on Dask -> DIR/summary.csv, index.html")
@@ -92,8 +97,8 @@ def _cmd_run(args) -> int:
     if worse:
         names = ", ".join(f"{j + 1} ({better[j]:.2g}x)" for j in worse)
         print(f"gp-ctc: warning: the GP correction made joint {names} track worse than the nominal "
-              "model alone; docs/uncertainty.md has the mechanism and the options "
-              "(--prior-mean rigid-body+friction, --residual-basis combined --gp-query desired)",
+              "model alone; docs/uncertainty.md has the mechanism and the options (the GPs alone, "
+              "--prior-mean zero, do this more often than the default rigid-body+friction mean)",
               file=sys.stderr)
     return EXIT_OK
 
@@ -108,7 +113,8 @@ def _cmd_fit(args) -> int:
     check_seed(args.seed)
     check_output_folder(args.out, "--out")
     nominal = load_nominal_arm(args.robot, args.urdf, tuple(args.package_dir))
-    report = fit_from_logs(nominal, args.logs, args.out, args.active_points, args.seed, Progress())
+    report = fit_from_logs(nominal, args.logs, args.out, args.active_points, args.seed, Progress(),
+                           prior_mean=args.prior_mean.replace("-", "_"))
     nmse = ", ".join(f"{e:.3g}" for e in report["held_out_nmse"])
     print(f"fit: {report['samples_used']} samples from {len(args.logs)} logs, held-out nMSE "
           f"[{nmse}] -> {args.out}")

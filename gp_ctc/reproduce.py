@@ -86,6 +86,14 @@ def check_recorded_config(folder: Path, scenario: str, config: RunConfig) -> dic
     return metrics
 
 
+def _report_options(scenario: str, options: dict) -> dict:
+    """The report's model on the offline scenarios (the GPs alone, ``prior_mean = zero``) unless
+    the caller asks for another prior mean."""
+    if "prior_mean" in SCENARIOS[scenario].options:
+        return {"prior_mean": "zero", **options}
+    return dict(options)
+
+
 def reproduce(
     out_dir: str | os.PathLike, base: RunConfig | None = None, progress: Progress = QUIET
 ) -> Path:
@@ -116,7 +124,8 @@ def reproduce(
         for i, (name, m) in enumerate(EXPERIMENTS, start=1):
             folder = name if m is None else f"{name}-m{m}"
             progress("reproduce", f"{i}/{len(EXPERIMENTS)} {folder}")
-            config = dataclasses.replace(base, active_points=m or base.active_points)
+            config = dataclasses.replace(base, active_points=m or base.active_points,
+                                         options=_report_options(name, base.options))
             run_scenario(name, config, out / folder, progress)
             runs.append((name, folder, config))
         rows, sections = [], []

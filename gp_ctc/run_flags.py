@@ -66,10 +66,11 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=_positive_float,
                    help="simulated time [s], at least 10 control periods, at most 600 (default 5)")
     p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
-    p.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"], default="zero",
-                   help="offline GP scenarios: the GPs alone (zero, default) or on top of a "
-                        "least-squares rigid-body regressor (rigid-body), with per-joint viscous and "
-                        "Coulomb friction (rigid-body+friction)")
+    p.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+                   help="offline GP scenarios: the GPs on top of a least-squares rigid-body "
+                        "regressor with per-joint viscous and Coulomb friction "
+                        "(rigid-body+friction, the default), without the friction (rigid-body), "
+                        "or the GPs alone (zero, the report's model)")
     p.add_argument("--residual-basis", choices=["torque", "acceleration", "combined"],
                    help="offline GP scenarios: the GPs learn the torque residual (default, the "
                         "report's), M(q)^-1 times it (the tracking loop's own drive), or both, "
@@ -113,7 +114,7 @@ def config_from_args(args: argparse.Namespace, **overrides):
                       log=None if args.log is None else str(args.log),
                       residual=None if args.residual is None else str(args.residual))
         options = {}
-        if args.prior_mean != "zero":
+        if args.prior_mean is not None and _takes(args, "prior_mean"):
             options["prior_mean"] = args.prior_mean.replace("-", "_")
         if args.gp_query is not None:
             options["gp_query"] = args.gp_query.replace("-", "_")
@@ -123,6 +124,16 @@ def config_from_args(args: argparse.Namespace, **overrides):
             fields.update(options=options)
     fields.update(overrides)
     return RunConfig(**fields)
+
+
+def _takes(args: argparse.Namespace, option: str) -> bool:
+    """Whether the parsed command's scenario takes ``option`` (``--prior-mean zero``, the GPs
+    alone, is accepted by every scenario and recorded only by those with a prior mean; a
+    command without a scenario, ``reproduce``, passes it to those that take it)."""
+    from .scenarios import get_scenario
+
+    name = getattr(args, "scenario", None)
+    return name is None or option in get_scenario(name).options
 
 
 def check_run_request(args: argparse.Namespace) -> None:
@@ -137,7 +148,7 @@ def check_run_request(args: argparse.Namespace) -> None:
             takers = ", ".join(name for name, s in SCENARIOS.items() if option in s.options)
             raise InputError(f"{flag} applies to {takers}, not '{args.scenario}'{why}")
 
-    if args.prior_mean != "zero":
+    if args.prior_mean not in (None, "zero"):
         refuse("--prior-mean", "prior_mean")
     if args.residual_basis is not None:
         refuse("--residual-basis", "prior_mean")

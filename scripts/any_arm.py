@@ -28,8 +28,10 @@ def main() -> None:
     parser.add_argument("--trajectories", type=int,
                         help="random training motions (default: the arm's learning defaults)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--prior-mean", choices=["zero", "rigid-body"], default="zero",
-                        help="GPs alone, or on a least-squares rigid-body regressor")
+    parser.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+                        default="rigid-body+friction",
+                        help="the GPs on a least-squares rigid-body + friction regressor (the "
+                             "library's default), without the friction, or the GPs alone (zero)")
     parser.add_argument("--out", type=Path, default=Path("results/any_arm"))
     args = parser.parse_args()
 
@@ -52,9 +54,10 @@ def main() -> None:
     data = residual_dataset(nominal, real, motions, rng, opts.sample_dt,
                             relative_noise=opts.relative_noise)
 
-    # 4. One sparse GP per joint (greedy max-error active set), optionally on top of the
-    #    rigid-body regressor fitted by least squares.
-    mean = RigidBodyMean(nominal) if args.prior_mean == "rigid-body" else None
+    # 4. One sparse GP per joint (greedy max-error active set), on top of the rigid-body
+    #    (+ friction) regressor fitted by least squares unless --prior-mean zero.
+    mean = None if args.prior_mean == "zero" else RigidBodyMean(
+        nominal, friction=args.prior_mean == "rigid-body+friction")
     residual = gp_ctc.GPResidual(nominal.nv, opts.feature, args.active_points, objective=opts.objective,
                                  em_starts=opts.em_starts, prior_mean=mean, seed=args.seed)
     residual.fit(data)

@@ -55,7 +55,8 @@ def test_fl_random_logs_what_the_encoders_and_torque_sensors_reported(flow):
 
 def test_fit_writes_model_dir_with_fit_json(flow):
     """`gp-ctc fit LOG LOG --out M` writes the saved residual and fit.json: samples used (both
-    logs' inner samples at 50 Hz), noise estimate and held-out nMSE per joint."""
+    logs' inner samples at 50 Hz), noise estimate and held-out nMSE per joint; the GPs are
+    fitted over the default rigid-body + friction mean, saved with them."""
     model = flow["model"]
     assert {"residual.json", "fit.json", "gp_0.npz", "gp_1.npz"} <= {p.name for p in model.iterdir()}
     fit = json.loads((model / "fit.json").read_text())
@@ -63,6 +64,9 @@ def test_fit_writes_model_dir_with_fit_json(flow):
     assert len(fit["noise_std"]) == 2 and all(s > 0 for s in fit["noise_std"])
     assert len(fit["held_out_nmse"]) == 2 and all(0 <= e < 0.1 for e in fit["held_out_nmse"])
     assert fit["logs"] == [str(p.resolve()) for p in flow["logs"]]
+    assert fit["prior_mean"] == "rigid_body+friction"  # the default, as the offline scenarios'
+    saved = json.loads((model / "residual.json").read_text())
+    assert saved["prior_mean"]["friction"] is True
 
 
 def test_fl_mismatch_with_the_saved_residual_improves_both_joints(flow, tmp_path):

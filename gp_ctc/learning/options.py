@@ -17,12 +17,18 @@ from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .basis import BASES
 from .dataset import DEFAULT_RELATIVE_NOISE
 
-__all__ = ["PRIOR_MEANS", "RESIDUAL_BASES", "TRAINING_DATA", "LearningOptions", "residual_prior"]
+__all__ = ["DEFAULT_PRIOR_MEAN", "PRIOR_MEANS", "RESIDUAL_BASES", "TRAINING_DATA", "LearningOptions",
+           "residual_prior"]
 
 RESIDUAL_BASES = (*BASES, "combined")
 """Values of ``residual_basis``: one GP basis, or both combined (offline fits)."""
 
 PRIOR_MEANS = ("zero", "rigid_body", "rigid_body+friction")
+DEFAULT_PRIOR_MEAN = "rigid_body+friction"
+"""The offline fits' prior mean when none is asked for: on every arm measured (ten arms of
+example-robot-data, seeds 0–4, rigid and typical plants; RESULTS.md *arms*) it gave no joint
+below the nominal model and ≥ 3× on every joint, where the GPs alone gave joints of 0.14×
+(docs/uncertainty.md). The report's model is ``zero`` (``gp-ctc reproduce`` asks for it)."""
 TRAINING_DATA = ("logs", "model")
 
 
@@ -56,9 +62,9 @@ class LearningOptions:
         objective: Hyperparameter objective, ``dtc`` (report eq. 20, the default here) or
             ``vfe`` (eq. 37); the measurements behind the choice are in docs/design-choices.md
             (``benchmarks/bench_choices.py``).
-        prior_mean: Offline fits: ``zero`` (the GPs alone, the report's model),
-            ``rigid_body+friction`` (the regressor below with per-joint viscous and Coulomb
-            columns) or
+        prior_mean: Offline fits: ``rigid_body+friction`` (None: the default,
+            :data:`DEFAULT_PRIOR_MEAN`; the regressor below with per-joint viscous and Coulomb
+            columns), ``zero`` (the GPs alone, the report's model) or
             ``rigid_body``: the rigid-body regressor Δu = Y(q, q̇, q̈) Δπ fitted by least squares
             under the GPs (:class:`~gp_ctc.learning.rigid_body_mean.RigidBodyMean`). A mismatch of masses,
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
@@ -128,7 +134,7 @@ class LearningOptions:
     relative_noise: float = DEFAULT_RELATIVE_NOISE
     n_test_trajectories: int = 3
     objective: str = "dtc"
-    prior_mean: str = "zero"
+    prior_mean: str | None = None
     gp_query: str = DEFAULT_GP_QUERY
     residual_basis: str = "torque"
     online_update_every: int = 5
@@ -158,8 +164,9 @@ class LearningOptions:
         crossing = arm.crossing_time if self.crossing_time is None else self.crossing_time
         if not crossing > 0:
             raise InputError(f"crossing_time must be > 0 seconds, got {crossing}")
-        if self.prior_mean not in PRIOR_MEANS:
-            raise InputError(f"unknown prior_mean '{self.prior_mean}'; choose from {PRIOR_MEANS}")
+        prior_mean = DEFAULT_PRIOR_MEAN if self.prior_mean is None else self.prior_mean
+        if prior_mean not in PRIOR_MEANS:
+            raise InputError(f"unknown prior_mean '{prior_mean}'; choose from {PRIOR_MEANS}")
         starts = arm.em_starts if self.em_starts is None else self.em_starts
         if starts < 1:
             raise InputError(f"em_starts must be >= 1, got {starts}")
@@ -175,7 +182,7 @@ class LearningOptions:
             if getattr(self, name) < 2:
                 raise InputError(f"{name} must be >= 2 samples, got {getattr(self, name)}")
         return dataclasses.replace(self, feature=feature, n_trajectories=n_traj, training_data=data,
-                                   crossing_time=crossing, em_starts=starts)
+                                   crossing_time=crossing, em_starts=starts, prior_mean=prior_mean)
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LearningOptions:

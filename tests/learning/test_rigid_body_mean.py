@@ -93,6 +93,17 @@ def test_prior_mean_option_is_checked(tmp_path):
         run_scenario("gp-online", config, tmp_path)
 
 
+def test_the_default_prior_mean_is_rigid_body_with_friction_and_zero_is_the_gps_alone(tmp_path):
+    """Offline fits default to the rigid-body + friction mean; ``--prior-mean zero`` asks for the
+    GPs alone and is accepted by every scenario (recorded only where there is a fit)."""
+    assert LearningOptions().resolved(load_arm_pair()).prior_mean == "rigid_body+friction"
+    assert LearningOptions(prior_mean="zero").resolved(load_arm_pair()).prior_mean == "zero"
+    out = tmp_path / "online"
+    assert main(["run", "gp-online", "--prior-mean", "zero", "--duration", "0.2", "--no-replay",
+                 "--out", str(out)]) == 0
+    assert "prior_mean" not in json.loads((out / "metrics.json").read_text())["config"]["options"]
+
+
 def test_cli_prior_mean_flag_reaches_the_fit(tmp_path, monkeypatch):
     """gp-ctc run --prior-mean rigid-body fits the mean and records the option; the flag on a
     scenario without a GP fit is bad usage."""
