@@ -60,8 +60,11 @@ VARIANTS: dict[str, dict] = {
     "combined-ff": {"gp_query": "desired", "residual_basis": "combined"},
     "rb-mean": {"prior_mean": "rigid_body+friction"},
     "rb-mean-ff": {"prior_mean": "rigid_body+friction", "gp_query": "desired"},
+    "gps-alone": {"prior_mean": "zero"},
 }
-"""Option sets, the same for every arm: ``default`` the library's defaults."""
+"""Option sets, the same for every arm: ``default`` the library's defaults (since 2026-12-18 they
+include ``rb-mean``'s prior mean); ``gps-alone`` the GPs without a prior mean, the report's model
+and the default before."""
 
 # ---------------------------------------------------------------------- shared training logs
 _original_datasets = _offline._datasets
@@ -192,7 +195,8 @@ def markdown(args, state: State) -> str:
 
 Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}` with the library's
 defaults (encoder sensing, {plant}, training data from logs of the nominal controller; each
-seed a different real arm) and the variant's options, the same for every arm. Improvement = the
+seed a different real arm) and the variant's options, the same for every arm. `rb-mean`'s prior
+mean is the library's default since 2026-12-18 (`gps-alone`: the default before). Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
 fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ.
 Held-out logs: the held-out motions logged and estimated as the training data are, the fraction of
