@@ -141,11 +141,11 @@ def online_result(
 ) -> ScenarioResult:
     """Start with no data and learn while running the scenario's trajectory (several passes)."""
     sensors = config.sensors_for(scenario, arms)
-    asked = LearningOptions.from_config(config)
-    if asked.prior_mean not in (None, "zero"):
-        raise InputError(f"{scenario.name} learns from no data: the {asked.prior_mean} prior mean needs "
+    asked = LearningOptions.from_config(config)  # no prior mean unless one is asked for (refused)
+    opts = dataclasses.replace(asked, prior_mean=asked.prior_mean or "zero").resolved(arms, sensors.kind)
+    if opts.prior_mean != "zero":
+        raise InputError(f"{scenario.name} learns from no data: the {opts.prior_mean} prior mean needs "
                          "an offline fit; use it with the gp-offline-* scenarios")
-    opts = asked.resolved(arms, sensors.kind)
     if opts.residual_basis != "torque":
         raise InputError(f"{scenario.name}: the {opts.residual_basis} basis is for offline fits "
                          "(the online GPs' physically scaled hyperparameters are torques)")

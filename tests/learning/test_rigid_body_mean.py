@@ -88,6 +88,9 @@ def test_prior_mean_option_is_checked(tmp_path):
     """A misspelt prior mean and the rigid-body mean online (no data to fit it) are errors."""
     with pytest.raises(ValueError, match="unknown prior_mean 'rigid'"):
         LearningOptions(prior_mean="rigid").resolved(load_arm_pair())
+    with pytest.raises(ValueError, match="unknown prior_mean 'rigid'"):
+        run_scenario("gp-online", RunConfig(duration=0.2, replay=False,
+                                            options={"prior_mean": "rigid"}), tmp_path / "x")
     config = RunConfig(duration=0.2, replay=False, options={"prior_mean": "rigid_body"})
     with pytest.raises(ValueError, match="gp-online learns from no data"):
         run_scenario("gp-online", config, tmp_path)
@@ -101,7 +104,9 @@ def test_the_default_prior_mean_is_rigid_body_with_friction_and_zero_is_the_gps_
     out = tmp_path / "online"
     assert main(["run", "gp-online", "--prior-mean", "zero", "--duration", "0.2", "--no-replay",
                  "--out", str(out)]) == 0
-    assert "prior_mean" not in json.loads((out / "metrics.json").read_text())["config"]["options"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "prior_mean" not in metrics["config"]["options"]
+    assert metrics["gp"]["options"]["prior_mean"] == "zero"  # what the online GPs learn on
 
 
 def test_cli_prior_mean_flag_reaches_the_fit(tmp_path, monkeypatch):
