@@ -107,7 +107,8 @@ def record(metrics: dict) -> dict:
 
 def run_as_sweep(args, state: State, variant: str) -> None:
     """The variant's missing runs as sweep cells (benchmarks/sweeps/arms.toml) on Dask."""
-    missing = [(a, s) for a in args.arms for s in range(args.seeds) if f"{a}/{s}/{variant}" not in state.runs]
+    missing = [(a, s) for a in args.arms for s in _seeds(args, variant)
+               if f"{a}/{s}/{variant}" not in state.runs]
     if not missing:
         return
     options = {k: v.replace("_", "-") for k, v in VARIANTS[variant].items()}
@@ -128,6 +129,23 @@ def run_as_sweep(args, state: State, variant: str) -> None:
             state.put(key, record(metrics))
 
 
+def _seeds(args, variant: str) -> range:
+    """The seeds of ``variant``: ``--seeds``, or fewer with ``--variant-seeds``."""
+    return range(min(args.seeds, args.variant_seeds.get(variant, args.seeds)))
+
+
+def _variant_seeds(parser: argparse.ArgumentParser, items: list[str]) -> dict[str, int]:
+    """``--variant-seeds NAME=N ...`` as ``{NAME: N}`` (a usage error names a bad item)."""
+    out = {}
+    for item in items:
+        name, _, count = item.partition("=")
+        if name not in VARIANTS or not count.isdigit() or int(count) < 1:
+            parser.error(f"--variant-seeds: '{item}' is not VARIANT=N (N >= 1, a variant of "
+                         f"{', '.join(VARIANTS)})")
+        out[name] = int(count)
+    return out
+
+
 # ---------------------------------------------------------------------- markdown
 def _percent(values) -> str:
     return " / ".join(f"{x:.0%}" for x in values) if values else "—"
@@ -139,7 +157,7 @@ def _imp(values) -> str:
 
 def markdown(args, state: State) -> str:
     """The section: per variant the targets' verdicts, then every run."""
-    keys = [(a, s, v) for v in args.variants for a in args.arms for s in range(args.seeds)]
+    keys = [(a, s, v) for v in args.variants for a in args.arms for s in _seeds(args, v)]
     done = [k for k in keys if f"{k[0]}/{k[1]}/{k[2]}" in state.runs]
     minutes = sum(state.runs[f"{a}/{s}/{v}"].get("seconds", 0.0) for a, s, v in done) / 60
     progress = "" if len(done) == len(keys) else f"**In progress: {len(done)} of {len(keys)} runs.** "
@@ -151,7 +169,8 @@ def markdown(args, state: State) -> str:
             "held-out logs: predictive ±2σ coverage | bound RMS / error RMS (inside) | fit [s] |",
             "|---|---|---|---|---|---|---|---|---|"]
     for variant in args.variants:
-        recs = [(a, s, state.runs.get(f"{a}/{s}/{variant}")) for a in args.arms for s in range(args.seeds)]
+        recs = [(a, s, state.runs.get(f"{a}/{s}/{variant}"))
+                for a in args.arms for s in _seeds(args, variant)]
         recs = [(a, s, r) for a, s, r in recs if r is not None]
         ok = [(a, s, r) for a, s, r in recs if "error" not in r]
         floor = sum(min(r["improvement"]) >= FLOOR for _, _, r in ok)
@@ -183,6 +202,7 @@ def markdown(args, state: State) -> str:
                         f"{r['fit_seconds']:.0f} |")
     command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
                f"--variants {' '.join(args.variants)}"
+               + "".join(f" --variant-seeds {k}={n}" for k, n in args.variant_seeds.items())
                + ("" if args.effects == "rigid" else f" --effects {args.effects}"))
     plant = ("rigid plant" if args.effects == "rigid" else
              "`--effects typical`: friction, armature, payload and lag scaled from the "
@@ -232,7 +252,10 @@ def main() -> None:
     parser.add_argument("--sweep", type=Path, help="run the missing runs as a sweep into this folder")
     parser.add_argument("--workers", type=int, help="with --sweep: Dask worker processes")
     parser.add_argument("--results", type=Path, default=None, help="results file (default RESULTS.md)")
+    parser.add_argument("--variant-seeds", nargs="+", default=[], metavar="VARIANT=N",
+                        help="fewer seeds for these variants (their first N of --seeds)")
     args = parser.parse_args()
+    args.variant_seeds = _variant_seeds(parser, args.variant_seeds)
     suffix = "" if args.effects == "rigid" else f"-{args.effects}"
     section = f"arms{suffix.replace('-', '_')}"
     state = State(args.state or Path(__file__).parent / "state" / f"arms-m{args.m}{suffix}.json", args.fresh)
@@ -249,7 +272,7 @@ def main() -> None:
             for seed in range(args.seeds):
                 for variant in args.variants:
                     key = f"{arm}/{seed}/{variant}"
-                    if key in state.runs:
+                    if key in state.runs or seed not in _seeds(args, variant):
                         continue
                     print(f"[bench_arms] {key}: running", file=sys.stderr, flush=True)
                     start = time.perf_counter()
