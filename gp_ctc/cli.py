@@ -11,6 +11,7 @@ from pathlib import Path
 from .errors import InputError
 from .progress import Progress
 from .run_flags import (
+    PRIOR_MEAN_FLAGS,
     add_arm_flags,
     add_run_flags,
     check_run_request,
@@ -48,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="GP active-set size m, 1 to 2000 (default 50)")
     fit.add_argument("--seed", type=seed_flag, default=0,
                      help="seed of the held-out split and the fit (>= 0)")
-    fit.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+    fit.add_argument("--prior-mean", choices=PRIOR_MEAN_FLAGS,
                      default="rigid-body+friction",
                      help="the GPs on top of a least-squares rigid-body regressor with per-joint "
                           "viscous and Coulomb friction (default), without the friction, or the "

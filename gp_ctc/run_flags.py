@@ -8,11 +8,15 @@ from pathlib import Path
 
 from .arms.sources import EXAMPLE_ARMS
 from .errors import InputError
+from .learning.rigid_body_mean import PRIOR_MEANS
 from .sim.control import GP_QUERIES
 from .sim.sensors import SENSING
 
-__all__ = ["add_arm_flags", "add_run_flags", "check_run_request", "config_from_args", "positive_int",
-           "seed_flag"]
+__all__ = ["PRIOR_MEAN_FLAGS", "add_arm_flags", "add_run_flags", "check_run_request", "config_from_args",
+           "positive_int", "seed_flag"]
+
+PRIOR_MEAN_FLAGS = [name.replace("_", "-") for name in PRIOR_MEANS]
+"""``--prior-mean`` values of ``run`` and ``fit``."""
 
 
 def _positive_float(text: str) -> float:
@@ -66,7 +70,7 @@ def add_run_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=_positive_float,
                    help="simulated time [s], at least 10 control periods, at most 600 (default 5)")
     p.add_argument("--no-replay", action="store_true", help="do not write replay.html")
-    p.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+    p.add_argument("--prior-mean", choices=PRIOR_MEAN_FLAGS,
                    help="offline GP scenarios: the GPs on top of a least-squares rigid-body "
                         "regressor with per-joint viscous and Coulomb friction "
                         "(rigid-body+friction, the default), without the friction (rigid-body), "

@@ -14,7 +14,7 @@ import numpy as np
 import gp_ctc
 from gp_ctc.learning.dataset import random_training_trajectories, residual_dataset
 from gp_ctc.learning.options import LearningOptions
-from gp_ctc.learning.rigid_body_mean import RigidBodyMean
+from gp_ctc.learning.rigid_body_mean import PRIOR_MEANS, prior_mean_named
 from gp_ctc.report.replay import export_rollout_replay
 
 
@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--trajectories", type=int,
                         help="random training motions (default: the arm's learning defaults)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--prior-mean", choices=["zero", "rigid-body", "rigid-body+friction"],
+    parser.add_argument("--prior-mean", choices=[n.replace("_", "-") for n in PRIOR_MEANS],
                         default="rigid-body+friction",
                         help="the GPs on a least-squares rigid-body + friction regressor (the "
                              "library's default), without the friction, or the GPs alone (zero)")
@@ -56,8 +56,7 @@ def main() -> None:
 
     # 4. One sparse GP per joint (greedy max-error active set), on top of the rigid-body
     #    (+ friction) regressor fitted by least squares unless --prior-mean zero.
-    mean = None if args.prior_mean == "zero" else RigidBodyMean(
-        nominal, friction=args.prior_mean == "rigid-body+friction")
+    mean = prior_mean_named(args.prior_mean.replace("-", "_"), nominal)
     residual = gp_ctc.GPResidual(nominal.nv, opts.feature, args.active_points, objective=opts.objective,
                                  em_starts=opts.em_starts, prior_mean=mean, seed=args.seed)
     residual.fit(data)

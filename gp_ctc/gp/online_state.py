@@ -137,9 +137,9 @@ def refactor_work(st: OnlineState, params: dict | None = None, chunk: int | None
     L, jitter = safe_cholesky(KI)
     if chunk is not None:
         yield
-    Kbuf = st.Kspare
-    if Kbuf is None or Kbuf.shape != (max(m + 1, len(st.Kbuf)), w):
-        Kbuf = np.zeros((max(m + 1, len(st.Kbuf)), w))
+    shape, Kbuf = (max(m + 1, len(st.Kbuf)), w), st.Kspare
+    if Kbuf is None or Kbuf.shape != shape:
+        Kbuf = np.zeros(shape)
     else:
         Kbuf[:m] = 0.0  # the window's empty slots; the others are written below
     cols = np.flatnonzero(st.valid)

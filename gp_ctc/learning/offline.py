@@ -19,7 +19,7 @@ from .diagnostics import held_out_log_check, leave_out_unhelpful
 from .error_bound import bound_summary, rollout_error_bound
 from .options import LearningOptions
 from .residual import GPResidual
-from .rigid_body_mean import RigidBodyMean
+from .rigid_body_mean import prior_mean_named
 from .targets import estimate_states, residual_data_from_logs, smooth_torques
 
 __all__ = ["gp_block", "offline_result"]
@@ -134,10 +134,8 @@ def offline_result(
     progress(label, "generating residual data")
     data, test, held_logs, errors = _datasets(scenario, arms, config, opts, extra, progress)
     progress(label, f"fitting {arms.nominal.nv} GPs on {len(data)} samples, m = {config.active_points}")
-    mean = None if opts.prior_mean == "zero" else RigidBodyMean(
-        arms.nominal, friction=opts.prior_mean == "rigid_body+friction")
     settings = {"selection": selection, "objective": opts.objective, "em_starts": opts.em_starts,
-                "prior_mean": mean, "seed": config.seed}
+                "prior_mean": prior_mean_named(opts.prior_mean, arms.nominal), "seed": config.seed}
     if opts.residual_basis == "combined":
         residual = CombinedResidual(arms.nominal.nv, opts.feature, config.active_points,
                                     arms.nominal, **settings).fit(data)

@@ -16,6 +16,7 @@ from ..sim.control import DEFAULT_GP_QUERY, GP_QUERIES
 from ..sim.estimation import DEFAULT_HALF_WINDOW
 from .basis import BASES
 from .dataset import DEFAULT_RELATIVE_NOISE
+from .rigid_body_mean import PRIOR_MEANS
 
 __all__ = ["DEFAULT_PRIOR_MEAN", "PRIOR_MEANS", "RESIDUAL_BASES", "TRAINING_DATA", "LearningOptions",
            "residual_prior"]
@@ -23,7 +24,6 @@ __all__ = ["DEFAULT_PRIOR_MEAN", "PRIOR_MEANS", "RESIDUAL_BASES", "TRAINING_DATA
 RESIDUAL_BASES = (*BASES, "combined")
 """Values of ``residual_basis``: one GP basis, or both combined (offline fits)."""
 
-PRIOR_MEANS = ("zero", "rigid_body", "rigid_body+friction")
 DEFAULT_PRIOR_MEAN = "rigid_body+friction"
 """The offline fits' prior mean when none is asked for: on every arm measured (ten arms of
 example-robot-data, seeds 0–4, rigid and typical plants; RESULTS.md *arms*) it gave no joint

@@ -21,7 +21,11 @@ from ..arms.robot import RobotModel
 from ..errors import InputError, NumericalError
 from .dataset import ResidualData
 
-__all__ = ["COULOMB_SMOOTHING", "RigidBodyMean"]
+__all__ = ["COULOMB_SMOOTHING", "PRIOR_MEANS", "RigidBodyMean", "prior_mean_named"]
+
+PRIOR_MEANS = ("zero", "rigid_body", "rigid_body+friction")
+"""Names of the offline fits' prior means: none (the GPs alone), the rigid-body regressor, and
+the regressor with per-joint viscous and Coulomb friction columns."""
 
 COULOMB_SMOOTHING = 0.01
 """ε of the Coulomb column tanh(q̇ / ε) [rad/s]: sign(q̇) away from rest, smooth through it."""
@@ -167,3 +171,15 @@ class RigidBodyMean:
             raise InputError(f"{where}: 'std_factor' must be a finite ({mean.n_params}, k) array")
         mean.std_factor = factor
         return mean
+
+
+def prior_mean_named(name: str, model: RobotModel) -> RigidBodyMean | None:
+    """The unfitted prior mean ``name`` (one of :data:`PRIOR_MEANS`) for the nominal ``model``;
+    None for ``zero`` (the GPs alone).
+
+    Raises:
+        InputError: If ``name`` is not one of :data:`PRIOR_MEANS`.
+    """
+    if name not in PRIOR_MEANS:
+        raise InputError(f"unknown prior_mean '{name}'; choose from {PRIOR_MEANS}")
+    return None if name == "zero" else RigidBodyMean(model, friction=name == "rigid_body+friction")

@@ -18,9 +18,9 @@ from ..scenarios import RunConfig, Scenario, ScenarioResult, nominal_model_resul
 from ..sim.logs import SensorLog
 from .dataset import ResidualData
 from .error_bound import bound_summary, rollout_error_bound
-from .options import DEFAULT_PRIOR_MEAN, PRIOR_MEANS, LearningOptions
+from .options import DEFAULT_PRIOR_MEAN, LearningOptions
 from .residual import GPResidual
-from .rigid_body_mean import RigidBodyMean
+from .rigid_body_mean import prior_mean_named
 from .targets import residual_data_from_logs
 
 __all__ = ["HELD_OUT_FRACTION", "fit_from_logs", "nominal_or_saved_result"]
@@ -47,7 +47,7 @@ def fit_from_logs(
     are estimated from the logged positions (non-causal Savitzky–Golay), the targets formed
     against ``nominal``, a random ``HELD_OUT_FRACTION`` of the samples held out, and one GP
     per joint fitted with the arm's learning defaults, over ``prior_mean`` (one of
-    :data:`~gp_ctc.learning.options.PRIOR_MEANS`, as the offline scenarios). The folder is
+    :data:`~gp_ctc.learning.rigid_body_mean.PRIOR_MEANS`, as the offline scenarios). The folder is
     written whole or not at all (:func:`gp_ctc.files.run_folder`: a temporary sibling renamed
     into place, under the folder's lock, taken before the fit; a folder that holds something
     other than a saved model is refused, the leftovers of a killed fit are removed).
@@ -55,8 +55,7 @@ def fit_from_logs(
     Returns:
         The contents of fit.json: samples used, torque noise estimate, held-out nMSE per joint.
     """
-    if prior_mean not in PRIOR_MEANS:
-        raise InputError(f"unknown prior mean '{prior_mean}'; choose from {PRIOR_MEANS}")
+    mean = prior_mean_named(prior_mean, nominal)  # refused before anything is read
     paths = [Path(p) for p in log_paths]
     if not paths:
         raise InputError("give at least one log file")
@@ -75,8 +74,6 @@ def fit_from_logs(
     with run_folder(Path(out_dir), _is_model_folder) as (tmp, _):  # refused before the fit
         train, held_out = _split(data, np.random.default_rng(seed))
         progress("fit", f"fitting {nominal.nv} GPs on {len(train)} samples, m = {active_points}")
-        mean = None if prior_mean == "zero" else RigidBodyMean(
-            nominal, friction=prior_mean == "rigid_body+friction")
         residual = GPResidual(nominal.nv, opts.feature, active_points, objective=opts.objective,
                               em_starts=opts.em_starts, seed=seed, prior_mean=mean).fit(train)
         report = {
