@@ -99,6 +99,9 @@ def record(metrics: dict) -> dict:
             "rms": metrics["tracking"]["rms_error"], "test_nmse": gp["test_nmse"],
             "coverage": gp["test_coverage_2sigma"], "bound": gp["error_bound"],
             "log_coverage": logs.get("coverage_2sigma"), "log_nmse": logs.get("nmse"),
+            "cal_coverage": (gp.get("calibration") or {}).get("coverage_2sigma"),
+            "cal_scale": (gp.get("calibration") or {}).get("scale"),
+            "coverage_fitted": gp.get("test_coverage_2sigma_fitted"),
             "left_out": [g["gp"] for g in gp.get("left_out") or []],
             "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
             "realtime_factor": metrics["timing"]["realtime_factor"],
@@ -163,11 +166,13 @@ def markdown(args, state: State) -> str:
     progress = "" if len(done) == len(keys) else f"**In progress: {len(done)} of {len(keys)} runs.** "
     verdict = ["| variant | options | runs | no joint below 1× | ≥ 3× on every joint | "
                "coverage in [90 %, 99 %] on every joint | held-out logs: predictive coverage in "
-               "[90 %, 99 %] on every GP | lowest improvement (arm, seed, joint) |",
-               "|---|---|---|---|---|---|---|---|"]
+               "[90 %, 99 %] on every GP, as fitted | the same, calibrated (each motion on the "
+               "others) | lowest improvement (arm, seed, joint) |",
+               "|---|---|---|---|---|---|---|---|---|"]
     rows = ["| variant | arm | seed | improvement per joint | held-out nMSE | ±2σ coverage | "
-            "held-out logs: predictive ±2σ coverage | bound RMS / error RMS (inside) | fit [s] |",
-            "|---|---|---|---|---|---|---|---|---|"]
+            "held-out logs: predictive ±2σ coverage, as fitted → calibrated | std factor | "
+            "bound RMS / error RMS (inside) | fit [s] |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for variant in args.variants:
         recs = [(a, s, state.runs.get(f"{a}/{s}/{variant}"))
                 for a in args.arms for s in _seeds(args, variant)]
@@ -178,17 +183,19 @@ def markdown(args, state: State) -> str:
         calibrated = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["coverage"]) for _, _, r in ok)
         logged = [r for _, _, r in ok if r.get("log_coverage")]
         log_calibrated = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["log_coverage"]) for r in logged)
+        checked = [r for _, _, r in ok if r.get("cal_coverage")]
+        cal_ok = sum(all(COVERAGE[0] <= c <= COVERAGE[1] for c in r["cal_coverage"]) for r in checked)
         low = min(((min(r["improvement"]), a, s, int(np.argmin(r["improvement"])) + 1)
                    for a, s, r in ok), default=None)
         share = f" ({target / len(recs):.0%})" if recs else ""
         options = ", ".join(f"{k} = {v}" for k, v in VARIANTS[variant].items()) or "library defaults"
         verdict.append(f"| {variant} | {options} | {len(recs)} | {floor} of {len(recs)} | "
                        f"{target} of {len(recs)}{share} | {calibrated} of {len(recs)} | "
-                       f"{log_calibrated} of {len(logged)} measured | "
+                       f"{log_calibrated} of {len(logged)} measured | {cal_ok} of {len(checked)} measured | "
                        + (f"{low[0]:.3g}× ({low[1]}, {low[2]}, {low[3]})" if low else "—") + " |")
         for a, s, r in recs:
             if "error" in r:
-                rows.append(f"| {variant} | {a} | {s} | error: {r['error']} | | | | | |")
+                rows.append(f"| {variant} | {a} | {s} | error: {r['error']} | | | | | | |")
                 continue
             b = r["bound"]
             ratio = " / ".join(f"{x / max(y, 1e-300):.2g}"
@@ -198,6 +205,9 @@ def markdown(args, state: State) -> str:
                         + " / ".join(f"{x:.2g}" for x in r["test_nmse"]) + " | "
                         + " / ".join(f"{x:.0%}" for x in r["coverage"]) + " | "
                         + _percent(r.get("log_coverage"))
+                        + ("" if not r.get("cal_coverage") else " → " + _percent(r["cal_coverage"]))
+                        + " | " + (" / ".join(f"{k:.2g}" for k in r["cal_scale"])
+                                   if r.get("cal_scale") else "—")
                         + f" | {ratio} (≥ {inside:.0%}) | "
                         f"{r['fit_seconds']:.0f} |")
     command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
@@ -218,10 +228,13 @@ defaults (encoder sensing, {plant}, training data from logs of the nominal contr
 seed a different real arm) and the variant's options, the same for every arm. `rb-mean`'s prior
 mean is the library's default since 2026-12-18 (`gps-alone`: the default before). Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
-fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ.
+fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ,
+as the run applies it (calibrated, for runs recorded since 2026-12-18's calibration).
 Held-out logs: the held-out motions logged and estimated as the training data are, the fraction of
 their measured targets inside each GP's predictive band ±2 sqrt(σ² + σ_n²), per GP (combined: the
-torque GPs, then the acceleration GPs; docs/uncertainty.md); "—" for runs recorded before it.
+torque GPs, then the acceleration GPs; docs/uncertainty.md): as fitted, and → with σ calibrated
+(`gp_ctc/learning/calibration.py`), each motion's coverage with the factor from the other held-out
+motions; std factor: the one the run applies; "—" for runs recorded before it.
 Bound: the posterior's tracking-error bound
 (docs/uncertainty.md), its RMS over the measured error's per joint, and the smallest fraction of
 samples inside it over the joints.

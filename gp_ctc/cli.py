@@ -90,6 +90,13 @@ def _cmd_run(args) -> int:
     gain = "" if better is None else f", improvement [{', '.join(f'{b:.3g}' for b in better)}]x"
     print(f"{args.scenario}: RMS error [{rms}] rad{gain}, "
           f"{metrics['timing']['realtime_factor']:.0f}x real time -> {out}")
+    calibration = (metrics.get("gp") or {}).get("calibration") or {}
+    if calibration.get("scale") is not None:
+        scales = ", ".join(f"{k:.2g}" for k in calibration["scale"])
+        covered = ", ".join(f"{c:.0%}" for c in calibration["coverage_2sigma"])
+        print(f"gp-ctc: the GPs' std calibrated on {calibration['motions']} held-out motions: "
+              f"factors [{scales}]; predictive ±2σ coverage of each motion's targets, calibrated "
+              f"on the others: [{covered}]")
     for gate in (metrics.get("gp") or {}).get("left_out") or []:
         print(f"gp-ctc: joint {gate['joint'] + 1}'s GP ({gate['basis']} basis) left out: on the held-out "
               f"logs its mean moved the targets away (error ratio {gate['error_ratio']:.3g} with it / "

@@ -56,6 +56,7 @@ def test_gp_scenarios_improve_tracking_on_every_joint(name, tmp_path):
         assert all(0.0 <= c <= 1.0 for c in logs["coverage_2sigma"])
         assert len(logs["error_ratio"]) == len(logs["harm_z"]) == 2
         assert gp["left_out"] == [g for g in range(2) if logs["harm_z"][g] > 3.0]
+        assert gp["calibration"]["motions"] == 1 and gp["calibration"]["scale"] is None  # one held out
     saved = json.loads((tmp_path / "metrics.json").read_text())
     assert saved["improvement"] == pytest.approx(metrics["improvement"])
 
@@ -89,14 +90,18 @@ def test_active_points_must_be_positive(capsys):
 
 def test_the_combined_basis_runs_a_scenario_and_reports_both_bases(tmp_path):
     """gp-offline-unknown with residual_basis = combined: both bases' GPs are fitted (the
-    gp block lists 2 × nv of them), the std is recorded and the error bound computed, and the
-    run is written like any other."""
+    gp block lists 2 × nv of them), the std is recorded, calibrated in both bases and the error
+    bound computed, and the run is written like any other."""
     config = _small_config("gp-offline-unknown")
     config = dataclasses.replace(config, options={**config.options, "residual_basis": "combined",
-                                                  "gp_query": "desired"})
+                                                  "gp_query": "desired", "n_test_trajectories": 2})
     metrics = run_scenario("gp-offline-unknown", config, tmp_path)
     assert len(metrics["gp"]["n_active"]) == 4 and len(metrics["gp"]["params"]) == 4
     assert len(metrics["gp"]["held_out_logs"]["coverage_2sigma"]) == 4
+    calibration = metrics["gp"]["calibration"]  # two held-out motions: each checked on the other
+    assert calibration["motions"] == 2 and len(calibration["scale"]) == 4
+    covered = calibration["coverage_2sigma"] + calibration["coverage_2sigma_before"]
+    assert all(0.0 <= c <= 1.0 for c in covered)
     assert metrics["gp"]["options"]["residual_basis"] == "combined"
     assert len(metrics["improvement"]) == 2 and min(metrics["improvement"]) > 1.0
     assert all(0.0 <= f <= 1.0 for f in metrics["gp"]["error_bound"]["inside"])

@@ -83,6 +83,8 @@ class ResidualData:
         y: Measured residual torques Δu [N m], (n, nv), noise included.
         y_clean: The same without noise, (n, nv).
         noise_std: Std of the added Gaussian noise per joint [N m], shape (nv,).
+        motion: Which recorded motion each sample is from, (n,) integers, or None (not recorded:
+            data from a model, or a random subset of samples).
     """
 
     q: np.ndarray
@@ -91,6 +93,7 @@ class ResidualData:
     y: np.ndarray
     y_clean: np.ndarray
     noise_std: np.ndarray
+    motion: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.q.shape[0]
@@ -101,12 +104,14 @@ class ResidualData:
 
     @classmethod
     def concatenate(cls, parts: Sequence[ResidualData]) -> ResidualData:
-        """Stack several data sets (same noise level)."""
+        """Stack several data sets (same noise level); ``motion`` is kept if every part has it."""
         if not parts:
             raise InputError("nothing to concatenate")
         stack = {k: np.concatenate([getattr(p, k) for p in parts]) for k in
                  ("q", "dq", "ddq", "y", "y_clean")}
-        return cls(**stack, noise_std=parts[0].noise_std)
+        motion = (np.concatenate([p.motion for p in parts])
+                  if all(p.motion is not None for p in parts) else None)
+        return cls(**stack, noise_std=parts[0].noise_std, motion=motion)
 
 
 def residual_dataset(

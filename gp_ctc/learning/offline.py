@@ -13,6 +13,7 @@ from ..scenarios import RunConfig, Scenario, ScenarioResult, timed_simulation
 from ..sim.logs import SensorLog
 from ..sim.simulation import Rollout, simulate
 from ..trajectory import Trajectory
+from .calibration import calibrate
 from .combined import CombinedResidual
 from .dataset import ResidualData, random_training_trajectories, residual_dataset
 from .diagnostics import held_out_log_check, leave_out_unhelpful
@@ -145,6 +146,8 @@ def offline_result(
     progress(label, f"fitted in {residual.fit_seconds:.1f} s; simulating with and without the GP")
     check = None if held_logs is None else held_out_log_check(residual, held_logs)
     left_out = [] if check is None else leave_out_unhelpful(residual, check)
+    fitted_coverage = _coverage(residual, test)  # the latent band as fitted, before calibration
+    calibration = None if held_logs is None else calibrate(residual, held_logs)
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)
@@ -156,5 +159,7 @@ def offline_result(
     gp["target_estimation"] = errors
     gp["held_out_logs"] = check
     gp["left_out"] = left_out
+    gp["calibration"] = calibration
+    gp["test_coverage_2sigma_fitted"] = fitted_coverage
     gp["error_bound"] = bound_summary(rollout, bound)
     return ScenarioResult(rollout, seconds, baseline=baseline, gp=gp, error_bound=bound)

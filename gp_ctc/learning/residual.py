@@ -88,6 +88,8 @@ class GPResidual:
         self.offset = np.zeros(self.nv)  # per-joint mean of the fitted targets [N m]
         self._has_data = False
         self.applied = np.ones(self.nv, dtype=bool)  # False: the GP's mean is left out (leave_out)
+        self.std_scale = np.ones(self.nv)  # factor on each GP's own-basis std (calibrate_std)
+        self._calibrated = False
 
     @property
     def gps(self) -> list[SparseGP]:
@@ -190,14 +192,26 @@ class GPResidual:
                 raise InputError(f"no GP {j}: the residual has {self.nv}")
             self.applied[int(j)] = False
 
+    def calibrate_std(self, scale: np.ndarray) -> None:
+        """Multiply each GP's own-basis std (after :meth:`leave_out`'s) by ``scale`` (nv,), ≥ 0
+        (:mod:`~gp_ctc.learning.calibration`); ones undo it."""
+        scale = np.asarray(scale, dtype=np.float64)
+        if scale.shape != (self.nv,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
+            raise InputError(f"a std scale must be {self.nv} finite values >= 0, got {scale.tolist()}")
+        self.std_scale = scale.copy()
+        self._calibrated = bool(np.any(scale != 1.0))
+
     def _gated(self, mean: np.ndarray, std: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
-        """Own-basis mean and std with the left-out GPs' means removed (new arrays only then)."""
-        if self.applied.all():
-            return mean, std
-        out = ~self.applied
-        if std is not None:
-            std = np.where(out, np.hypot(std, mean), std)
-        return np.where(out, 0.0, mean), std
+        """Own-basis mean and std with the left-out GPs' means removed, then the std calibrated
+        (new arrays only where either applies)."""
+        if not self.applied.all():
+            out = ~self.applied
+            if std is not None:
+                std = np.where(out, np.hypot(std, mean), std)
+            mean = np.where(out, 0.0, mean)
+        if std is not None and self._calibrated:
+            std = std * self.std_scale
+        return mean, std
 
     def predict_step(
         self, q: np.ndarray, dq: np.ndarray, v: np.ndarray

@@ -1,6 +1,7 @@
-"""The residual model's folder: ``residual.json`` (format, sizes, feature, basis, offset, prior
-mean) and one ``gp_<j>.npz`` per joint; read back with every field checked, errors naming the
-file and the field. :meth:`GPResidual.save <gp_ctc.learning.residual.GPResidual.save>` and
+"""The residual model's folder: ``residual.json`` (format, sizes, feature, basis, offset, the
+GPs applied and their std scales, prior mean) and one ``gp_<j>.npz`` per joint; read back with
+every field checked, errors naming the file and the field.
+:meth:`GPResidual.save <gp_ctc.learning.residual.GPResidual.save>` and
 :meth:`~gp_ctc.learning.residual.GPResidual.load` call these."""
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def save_residual(residual: GPResidual, folder: str | os.PathLike) -> Path:
     meta = {"format_version": RESIDUAL_FORMAT, "nv": residual.nv, "feature": residual.feature,
             "n_active": residual.n_active, "fit_seconds": residual.fit_seconds,
             "offset": residual.offset.tolist(), "basis": residual.basis,
-            "applied": residual.applied.tolist(),
+            "applied": residual.applied.tolist(), "std_scale": residual.std_scale.tolist(),
             "prior_mean": None if residual.prior_mean is None else residual.prior_mean.to_dict()}
     write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
     return folder
@@ -47,7 +48,8 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
     file and the field.
 
     ``residual.json`` must give a format version, ``nv`` >= 1, a known ``feature``,
-    ``n_active`` >= 1 and an ``offset`` of nv finite numbers; the folder must hold exactly
+    ``n_active`` >= 1 and an ``offset`` of nv finite numbers (``applied`` and ``std_scale``,
+    absent in older files, default to every GP applied and unscaled); the folder must hold exactly
     ``gp_0.npz`` ... ``gp_<nv-1>.npz``, each a valid model (see
     :func:`gp_ctc.gp.load_model`) of the feature's input size.
 
@@ -108,6 +110,14 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
     if not (isinstance(applied, list) and len(applied) == nv and all(isinstance(a, bool) for a in applied)):
         raise InputError(f"{path}: field 'applied' must be a list of {nv} true/false values")
     out.applied = np.array(applied, dtype=bool)
+    scale = meta.get("std_scale", [1.0] * nv)
+    if not (isinstance(scale, list) and len(scale) == nv
+            and all(isinstance(k, (int, float)) and not isinstance(k, bool) for k in scale)):
+        raise InputError(f"{path}: field 'std_scale' must be a list of {nv} numbers")
+    try:
+        out.calibrate_std(np.array(scale, dtype=np.float64))
+    except InputError as exc:
+        raise InputError(f"{path}: field 'std_scale': {exc}") from None
     described = meta.get("prior_mean")
     if described is not None:
         if not isinstance(described, dict) or described.get("kind") != "rigid_body":

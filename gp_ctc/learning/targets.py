@@ -76,7 +76,8 @@ def residual_data_from_logs(
     The first and last L samples of each log (where the smoothing window is one-sided) are
     dropped; of the rest every ``sample_every``-th sample is kept (20 at 1 kHz: the scenarios'
     0.02 s data spacing). The targets' true noise-free values are unknown: ``y_clean`` holds the
-    targets themselves, and ``noise_std`` the torque noise estimated from the logs.
+    targets themselves, ``noise_std`` the torque noise estimated from the logs, and ``motion``
+    the index of each sample's log in ``logs``.
 
     Args:
         nominal: The controller's model.
@@ -89,7 +90,7 @@ def residual_data_from_logs(
     if sample_every < 1:
         raise InputError(f"sample_every must be >= 1, got {sample_every}")
     parts, noise = [], []
-    for log in logs:
+    for i, log in enumerate(logs):
         if log.q.shape[1] != nominal.nv:
             raise InputError(f"a log has {log.q.shape[1]} joints, the arm '{nominal.name}' {nominal.nv}")
         q, dq, ddq = estimate_states(log, half_window)
@@ -97,7 +98,8 @@ def residual_data_from_logs(
         keep = slice(half_window, len(log) - half_window, sample_every)
         q, dq, ddq, tau = q[keep], dq[keep], ddq[keep], tau[keep]
         y = tau - nominal.inverse_dynamics_batch(q, dq, ddq)
-        parts.append(ResidualData(q, dq, ddq, y, y.copy(), np.zeros(nominal.nv)))
+        parts.append(ResidualData(q, dq, ddq, y, y.copy(), np.zeros(nominal.nv),
+                                  np.full(len(q), i, dtype=np.int64)))
         noise.append(torque_noise_estimate(log.tau))
     data = ResidualData.concatenate(parts)
     data.noise_std = np.sqrt(np.mean(np.square(noise), axis=0))

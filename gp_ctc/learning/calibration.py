@@ -1,0 +1,131 @@
+"""The GPs' latent std calibrated on held-out logs, and the calibration checked motion by motion.
+
+A sparse GP's std is only as right as its hyperparameters. On the arms (docs/uncertainty.md,
+*Calibration*) it is off both ways, mostly too wide: where the prior mean leaves little but
+noise, a DTC fit can put short-lengthscale spikes on the few largest targets, and its std away
+from them is then the prior's, several times the noise, while its mean is nearly exact.
+
+Each GP's latent std σ is scaled by one factor κ ≥ 0 (:meth:`GPResidual.calibrate_std
+<gp_ctc.learning.residual.GPResidual.calibrate_std>`), chosen on held-out logs so that the
+predictive band ±2 sqrt(κ²σ² + σ_n²) (σ_n² the GP's fitted noise variance) holds
+``TARGET_COVERAGE`` of their measured targets, in the GP's own basis. A sample is inside from
+κ_i = sqrt(max(0, r_i²/4 − σ_n²)) / σ_i on (r_i its error); of the factors whose coverage is
+the target's within sampling error, the one nearest 1 is taken (:func:`std_scale`): a band
+already at the target is left as fitted, and one too wide is narrowed no further than the logs
+ask. Where the latent error is far below the noise, the logs cannot resolve it (the coverage
+hardly moves with κ), and the std is left as wide as they allow. The controller's std, the
+tracking-error bound and every reported band use κσ.
+
+The check (:func:`calibrate`): motion by motion, κ from the *other* held-out motions and the
+band's coverage on this one (leave-one-motion-out); the pooled fraction is what the
+calibration gives data it did not see. Samples within one motion are strongly correlated, so
+a whole motion is the unit held out. With a single held-out motion no check is possible and
+the GPs' std stays as fitted (κ = 1).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .combined import CombinedResidual
+from .dataset import ResidualData
+from .residual import GPResidual
+
+__all__ = ["MAX_SCALE", "TARGET_COVERAGE", "calibrate", "scale_thresholds", "std_scale"]
+
+TARGET_COVERAGE = 0.95
+"""Share of held-out targets the calibrated predictive ±2σ band is to hold."""
+MAX_SCALE = 1e3
+"""Largest factor on a GP's std (a GP whose std is zero where its errors are)."""
+
+
+def _parts(residual: GPResidual | CombinedResidual) -> list[GPResidual]:
+    return [residual.torque, residual.acceleration] if isinstance(residual, CombinedResidual) else [residual]
+
+
+def scale_thresholds(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> np.ndarray:
+    """Per sample and GP, the smallest κ with |err| ≤ 2 sqrt(κ² std² + noise_var), (n, k).
+
+    Args:
+        err: Targets minus the GP's mean, (n, k), in the GP's basis.
+        std: The GP's latent std there (before any calibration), (n, k).
+        noise_var: The GPs' noise variances, (k,).
+
+    Returns:
+        0 where the noise alone holds the sample, inf where the std is 0 and it does not.
+    """
+    need = np.square(err) / 4.0 - noise_var
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.sqrt(np.maximum(need, 0.0)) / std
+    return np.where(need <= 0.0, 0.0, np.where(std > 0.0, kappa, np.inf))
+
+
+def std_scale(thresholds: np.ndarray) -> np.ndarray:
+    """κ per GP, (k,), from :func:`scale_thresholds`' (n, k): the factor nearest 1 whose
+    coverage is within one binomial standard error, sqrt(p (1 − p) / n), of p =
+    ``TARGET_COVERAGE`` (if none is, nearest the level nearest p), capped at ``MAX_SCALE``.
+
+    The coverage c(κ) = #{κ_i ≤ κ} / n is a step function: it is j/n on [κ_(j), κ_(j+1)) (κ_(j)
+    the j-th smallest threshold). The levels j/n within the tolerance span one interval of κ,
+    and 1 is clipped into it: a band whose coverage is already at p is left as fitted, and one
+    too wide is narrowed only as far as the data ask, which matters where the noise alone
+    holds nearly p and the coverage barely moves with κ.
+    """
+    t = np.sort(thresholds, axis=0)
+    n = t.shape[0]
+    tolerance = np.sqrt(TARGET_COVERAGE * (1.0 - TARGET_COVERAGE) / max(n, 1))
+    out = np.ones(t.shape[1])
+    for g in range(t.shape[1]):
+        col = t[:, g]
+        zeros, finite = int(np.sum(col == 0.0)), int(np.sum(np.isfinite(col)))
+        first = max(math.ceil((TARGET_COVERAGE - tolerance) * n), zeros)  # lowest level taken
+        last = min(math.floor((TARGET_COVERAGE + tolerance) * n), finite)  # highest
+        if first > last:  # no κ reaches the tolerance: the attainable level nearest p
+            first = last = zeros if zeros > last else finite
+        low = col[first - 1] if first > 0 else 0.0
+        high = col[last] if last < n else np.inf  # c(κ) = last / n just below it
+        kappa = min(max(1.0, low), np.nextafter(high, 0.0) if np.isfinite(high) else np.inf)
+        out[g] = min(kappa, MAX_SCALE)
+    return out
+
+
+def _own_basis_errors(part: GPResidual, data: ResidualData) -> tuple[np.ndarray, np.ndarray]:
+    """The part's errors against the measured targets and its latent std as fitted (its
+    calibration reset), (n, nv)."""
+    part.calibrate_std(np.ones(part.nv))
+    mean, std = part.own_basis(data.q, data.dq, data.ddq)
+    return part.own_basis_targets(data) - mean, std
+
+
+def calibrate(residual: GPResidual | CombinedResidual, data: ResidualData) -> dict:
+    """Scale each GP's latent std on held-out logs ``data`` (with ``motion`` recorded), in place.
+
+    Returns ``{"motions", "scale": [...], "coverage_2sigma": [...],
+    "coverage_2sigma_before": [...]}``, one entry per GP (the combined residual's torque GPs,
+    then its acceleration GPs): κ from every motion (the one applied), the leave-one-motion-out
+    coverage of the calibrated band, and the same motions' coverage of the band as fitted.
+    With fewer than two motions nothing is scaled and ``scale`` is None.
+    """
+    motions = np.unique(data.motion) if data.motion is not None else np.zeros(0)
+    out: dict = {"motions": int(len(motions)), "scale": None, "coverage_2sigma": None,
+                 "coverage_2sigma_before": None}
+    if len(motions) < 2:
+        return out
+    scales, covered, before = [], [], []
+    for part in _parts(residual):
+        err, std = _own_basis_errors(part, data)
+        noise_var = np.array([float(gp.params_["noise_var"]) for gp in part.gps])
+        kappa_i = scale_thresholds(err, std, noise_var)
+        inside = np.zeros(err.shape, dtype=bool)
+        for motion in motions:
+            this = data.motion == motion
+            inside[this] = kappa_i[this] <= std_scale(kappa_i[~this])
+        kappa = std_scale(kappa_i)
+        part.calibrate_std(kappa)
+        scales += kappa.tolist()
+        covered += inside.mean(axis=0).tolist()
+        before += (kappa_i <= 1.0).mean(axis=0).tolist()
+    out.update(scale=scales, coverage_2sigma=covered, coverage_2sigma_before=before)
+    return out
