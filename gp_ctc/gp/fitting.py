@@ -9,13 +9,14 @@ import numpy as np
 
 from ..errors import NumericalError
 from . import hyper
-from .objective import objective_from_factors
+from .objective import objective_from_factors, objective_value
 from .options import FitOptions
 from .posterior import Factors, posterior_factors
 from .selection import greedy_max_error, random_active
 
 __all__ = [
     "PILOT_ITERS",
+    "PILOT_MAX_ACTIVE",
     "PILOT_POINTS",
     "FitResult",
     "em_fit",
@@ -30,6 +31,9 @@ PILOT_POINTS = 2000
 """Multi-start: size of the random subset each start's pilot optimisation runs on."""
 PILOT_ITERS = 15
 """Multi-start: L-BFGS-B iterations of each start's pilot optimisation."""
+PILOT_MAX_ACTIVE = 100
+"""Multi-start: largest random active set a pilot uses (m above it is capped: a pilot only
+ranks the starts, and its cost grows as m²)."""
 
 
 class FitResult(NamedTuple):
@@ -90,14 +94,16 @@ def pilot_starts(
     first.
 
     Each start gets ``PILOT_ITERS`` L-BFGS-B iterations on one random pilot subset of at most
-    ``PILOT_POINTS`` points, with the ``given`` active set or a random one of size m; the starts
+    ``PILOT_POINTS`` points, with the ``given`` active set or a random one of size
+    min(m, ``PILOT_MAX_ACTIVE``); the starts
     whose pilots reach the highest objectives are returned with their pilot-optimised values
     (ranking by the pilots' outcome, not the starts' initial values: see docs/gp-notes.md).
 
     Args:
         X: Inputs, shape (n, d).
         y: Targets, shape (n,).
-        m: Size of the random pilot active set (when ``given`` is None).
+        m: The fit's active-set size (the random pilot set's, up to ``PILOT_MAX_ACTIVE``,
+            when ``given`` is None).
         given: Active indices to use instead, shape (k,), or None.
         objective: ``"vfe"`` or ``"dtc"``.
         bounds: Log-space bounds (:func:`search_bounds`).
@@ -109,7 +115,8 @@ def pilot_starts(
     """
     sub = rng.choice(len(X), size=min(PILOT_POINTS, len(X)), replace=False)
     Xp, yp = X[sub], y[sub]
-    Xa = X[given] if given is not None else Xp[random_active(len(Xp), min(m, len(Xp)), rng)]
+    size = min(m, PILOT_MAX_ACTIVE, len(Xp))
+    Xa = X[given] if given is not None else Xp[random_active(len(Xp), size, rng)]
     pilots = [hyper.optimize_params(Xp, yp, Xa, start, objective, PILOT_ITERS, bounds)
               for start in hyper.init_candidates(X, y)]
     ranked = sorted(pilots, key=lambda pilot: -pilot[1])  # stable: ties keep their order
@@ -134,8 +141,10 @@ def em_fit(
 
     Without ``optimize`` only the selection runs. A random selection, or every point active, is
     optimised once (selecting again would not depend on the hyperparameters). Rounds stop after
-    ``options.max_em_rounds`` or when the objective improves by less than
-    ``options.em_tol * max(1, |F|)``; a round that does not improve is discarded.
+    ``options.max_em_rounds``, when the objective improves by less than
+    ``options.em_tol * max(1, |F|)`` (a round that does not improve is discarded), or, with
+    ``options.em_screen``, when a new selection does not raise the objective at the current
+    hyperparameters (before optimising them).
 
     Args:
         X: Inputs, shape (n, d).
@@ -162,6 +171,8 @@ def em_fit(
         return idx, params
     for _ in range(options.max_em_rounds - 1):
         new_idx = select_active(X, y, m, params, selection, rng)
+        if options.em_screen and objective_value(Xo, yo, X[new_idx], params, objective) <= best:
+            break  # the selection step did not ascend
         new_params, val = hyper.optimize_params(Xo, yo, X[new_idx], params, objective,
                                                 options.maxiter, bounds)
         improved = val - best

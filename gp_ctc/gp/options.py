@@ -58,6 +58,10 @@ class FitOptions:
             the cost.
         max_em_rounds: Maximum select/optimise rounds of the EM alternation.
         em_tol: Stop EM when the objective improves by less than ``em_tol * max(1, |F|)``.
+        em_screen: Before a round's optimisation, evaluate the objective once at its new active
+            set with the current hyperparameters, and stop EM if the selection did not raise
+            it (the alternation has stopped ascending; such rounds' optimisations were nearly
+            always discarded). False optimises every round's set.
         maxiter: L-BFGS-B iterations per hyperparameter optimisation (EM rounds and online
             re-optimisation).
         max_opt_points: Optimise hyperparameters on a random subset of at most this many
@@ -73,13 +77,14 @@ class FitOptions:
     em_starts: int = 1
     max_em_rounds: int = 5
     em_tol: float = 1e-4
+    em_screen: bool = True
     maxiter: int = 100
     max_opt_points: int | None = 20000
     refine_iters: int = 0
 
     def __post_init__(self) -> None:
         _coerce(self, {"multi_start": bool, "em_starts": int, "max_em_rounds": int, "em_tol": float,
-                       "maxiter": int, "max_opt_points": int, "refine_iters": int})
+                       "em_screen": bool, "maxiter": int, "max_opt_points": int, "refine_iters": int})
         cls = type(self)
         _require(self.em_starts >= 1, cls, f"em_starts >= 1 is required, got {self.em_starts}")
         _require(self.max_em_rounds >= 1, cls,

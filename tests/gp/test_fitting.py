@@ -8,6 +8,7 @@ from gp_reference import smooth_data
 
 from gp_ctc.errors import NumericalError
 from gp_ctc.gp import FitOptions, SparseGP, fitting, hyper
+from gp_ctc.gp.objective import objective_value
 
 __all__: list[str] = []
 
@@ -111,6 +112,62 @@ def test_one_em_round_equals_select_then_optimise():
     np.testing.assert_array_equal(gp.active_, idx)
     np.testing.assert_allclose(gp.params_["lengthscales"], params["lengthscales"], rtol=1e-12)
     assert gp.log_marginal_likelihood() == pytest.approx(value, rel=1e-10)
+
+
+def test_a_pilot_uses_at_most_pilot_max_active_random_points(monkeypatch):
+    """m = 300 on 400 points: every pilot runs on PILOT_MAX_ACTIVE (100) random active inputs
+    drawn from its subset; a given active set is used whole."""
+    X, y, _, _ = _noisy_problem(3, n=400)
+    sizes = []
+    optimize = hyper.optimize_params
+
+    def recorded(X_, y_, Xa, *args, **kwargs):
+        sizes.append(len(Xa))
+        return optimize(X_, y_, Xa, *args, **kwargs)
+
+    monkeypatch.setattr(hyper, "optimize_params", recorded)
+    bounds = fitting.search_bounds(X, y, None)
+    fitting.pilot_starts(X, y, 300, None, "vfe", bounds, 1, np.random.default_rng(0))
+    assert sizes == [fitting.PILOT_MAX_ACTIVE] * len(hyper.init_candidates(X, y))
+    sizes.clear()
+    fitting.pilot_starts(X, y, 300, np.arange(150), "vfe", bounds, 1, np.random.default_rng(0))
+    assert set(sizes) == {150}
+
+
+@pytest.mark.parametrize("screen", [True, False])
+def test_a_selection_that_lowers_the_objective_ends_em_before_its_optimisation(screen, monkeypatch):
+    """Round 2's selection (forced here to the m points nearest one corner) lowers the objective
+    at round 1's hyperparameters: with em_screen the fit stops there, after one optimisation,
+    and keeps round 1's set; without it that round is optimised too (and, not better, ends EM)."""
+    X, y = smooth_data(300, 2, 5)
+    m, rng = 12, np.random.default_rng(0)
+    corner = np.argsort(np.linalg.norm(X - X.min(axis=0), axis=1))[:m]
+    greedy = fitting.select_active
+    calls = {"select": 0, "optimize": 0}
+
+    def select(X_, y_, m_, params, selection, rng_):
+        calls["select"] += 1
+        return greedy(X_, y_, m_, params, selection, rng_) if calls["select"] == 1 else corner
+
+    optimize = hyper.optimize_params
+
+    def counted(*args, **kwargs):
+        calls["optimize"] += 1
+        return optimize(*args, **kwargs)
+
+    monkeypatch.setattr(fitting, "select_active", select)
+    monkeypatch.setattr(hyper, "optimize_params", counted)
+    start = hyper.init_params(X, y)
+    opts = FitOptions(multi_start=False, max_em_rounds=3, maxiter=30, em_screen=screen)
+    idx, params = fitting.em_fit(X, y, m, start, selection="max_error", objective="vfe",
+                                 optimize=True, options=opts, bounds=hyper.log_bounds(X, y), rng=rng)
+    first = greedy(X, y, m, start, "max_error", np.random.default_rng(0))
+    first_params, best = optimize(X, y, X[first], start, "vfe", 30, hyper.log_bounds(X, y))
+    assert objective_value(X, y, X[corner], first_params, "vfe") < best  # the premise
+    assert calls["optimize"] == (1 if screen else 2)  # unscreened: optimised, not better, stop
+    if screen:
+        np.testing.assert_array_equal(idx, first)
+        np.testing.assert_allclose(params["lengthscales"], first_params["lengthscales"], rtol=1e-12)
 
 
 def test_fixed_params_and_given_active_set_do_not_move():

@@ -20,7 +20,7 @@ FORMAT_2_KEYS = {
     "format_version", "kind",
     *(f"cfg/{k}" for k in ("n_active", "selection", "objective", "optimize", "seed", "window",
                            "reoptimize_every", "insert_threshold", "novelty_threshold",
-                           "multi_start", "em_starts", "max_em_rounds", "em_tol", "maxiter",
+                           "multi_start", "em_starts", "max_em_rounds", "em_tol", "em_screen", "maxiter",
                            "max_opt_points", "refine_iters", "min_auto_points", "refactor_every",
                            "min_cond_var", "blas_threads", "reoptimize", "reoptimize_delay",
                            "schedule_offset")),
