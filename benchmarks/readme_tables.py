@@ -280,7 +280,8 @@ def _arms(sections: dict[str, str], link: str) -> str:
     """Arms nobody tuned for: each variant's verdicts on the rigid plant (section ``arms``) and on
     typical plant effects (``arms_typical``, when measured)."""
     names = [n for n in ("arms", "arms_typical") if n in sections] or ["arms"]
-    keep = ("variant", "options", "runs", "no joint below", "≥ 3×", "coverage in", "lowest")
+    keep = ("variant", "options", "runs", "no joint below", "≥ 3×", "coverage in", "calibrated:",
+            "lowest")
     header, rows = None, []
     for name in names:
         table = _tables(sections, name)[0]

@@ -54,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the GPs on top of a least-squares rigid-body regressor with per-joint "
                           "viscous and Coulomb friction (default), without the friction, or the "
                           "GPs alone (zero)")
+    fit.add_argument("--calibration-logs", nargs="+", type=Path, default=[], metavar="LOG",
+                     help="logs of other motions, not trained on: the GPs' std is calibrated on "
+                          "them (each one checked with the factor from the others)")
     add_arm_flags(fit, real=False)
     sweep = sub.add_parser("sweep", help="every combination of a spec's scenarios, robots, m and "
                                           "seeds, on Dask -> DIR/summary.csv, index.html")
@@ -90,13 +93,7 @@ def _cmd_run(args) -> int:
     gain = "" if better is None else f", improvement [{', '.join(f'{b:.3g}' for b in better)}]x"
     print(f"{args.scenario}: RMS error [{rms}] rad{gain}, "
           f"{metrics['timing']['realtime_factor']:.0f}x real time -> {out}")
-    calibration = (metrics.get("gp") or {}).get("calibration") or {}
-    if calibration.get("scale") is not None:
-        scales = ", ".join(f"{k:.2g}" for k in calibration["scale"])
-        covered = ", ".join(f"{c:.0%}" for c in calibration["coverage_2sigma"])
-        print(f"gp-ctc: the GPs' std calibrated on {calibration['motions']} held-out motions: "
-              f"factors [{scales}]; predictive ±2σ coverage of each motion's targets, calibrated "
-              f"on the others: [{covered}]")
+    _print_calibration((metrics.get("gp") or {}).get("calibration"))
     for gate in (metrics.get("gp") or {}).get("left_out") or []:
         print(f"gp-ctc: joint {gate['joint'] + 1}'s GP ({gate['basis']} basis) left out: on the held-out "
               f"logs its mean moved the targets away (error ratio {gate['error_ratio']:.3g} with it / "
@@ -111,6 +108,21 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _print_calibration(calibration: dict | None) -> None:
+    """One line on the std's calibration, if there was one."""
+    if not calibration:
+        return
+    if calibration.get("scale") is None:
+        print(f"gp-ctc: the GPs' std is as fitted: calibrating it needs two or more held-out "
+              f"motions, there were {calibration['motions']}")
+        return
+    scales = ", ".join(f"{k:.2g}" for k in calibration["scale"])
+    covered = ", ".join(f"{c:.0%}" for c in calibration["coverage_2sigma"])
+    print(f"gp-ctc: the GPs' std calibrated on {calibration['motions']} held-out motions: factors "
+          f"[{scales}]; predictive ±2σ coverage of each motion's targets, calibrated on the "
+          f"others: [{covered}]")
+
+
 def _cmd_fit(args) -> int:
     from .arms.pairs import load_nominal_arm
     from .files import check_output_folder
@@ -122,10 +134,12 @@ def _cmd_fit(args) -> int:
     check_output_folder(args.out, "--out")
     nominal = load_nominal_arm(args.robot, args.urdf, tuple(args.package_dir))
     report = fit_from_logs(nominal, args.logs, args.out, args.active_points, args.seed, Progress(),
-                           prior_mean=args.prior_mean.replace("-", "_"))
+                           prior_mean=args.prior_mean.replace("-", "_"),
+                           calibration_logs=args.calibration_logs)
     nmse = ", ".join(f"{e:.3g}" for e in report["held_out_nmse"])
     print(f"fit: {report['samples_used']} samples from {len(args.logs)} logs, held-out nMSE "
           f"[{nmse}] -> {args.out}")
+    _print_calibration(report.get("calibration"))
     return EXIT_OK
 
 

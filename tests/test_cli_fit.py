@@ -65,6 +65,7 @@ def test_fit_writes_model_dir_with_fit_json(flow):
     assert len(fit["held_out_nmse"]) == 2 and all(0 <= e < 0.1 for e in fit["held_out_nmse"])
     assert fit["logs"] == [str(p.resolve()) for p in flow["logs"]]
     assert fit["prior_mean"] == "rigid_body+friction"  # the default, as the offline scenarios'
+    assert fit["calibration"] is None  # no calibration logs: the std as fitted
     saved = json.loads((model / "residual.json").read_text())
     assert saved["prior_mean"]["friction"] is True
 
@@ -82,6 +83,37 @@ def test_fl_mismatch_with_the_saved_residual_improves_both_joints(flow, tmp_path
     assert metrics["gp"]["selection"] == "saved"
     assert metrics["gp"]["residual"] == str(flow["model"].resolve())
     assert metrics["config"]["residual"] == str(flow["model"]) and metrics["config"]["sensors"] == "ideal"
+
+
+def test_fit_with_calibration_logs_scales_the_std_and_checks_each_log(flow, tmp_path, capsys):
+    """`gp-ctc fit LOG LOG --calibration-logs C C`: the std calibrated on the two other motions,
+    each checked with the factor from the other; fit.json and residual.json record it, the
+    command says it; the training and its held-out nMSE are those of the fit without them."""
+    held = []
+    for seed in (5, 7):
+        held.append(tmp_path / f"held{seed}.csv")
+        assert main(["run", "fl-random", "--seed", str(seed), "--duration", "2", "--log",
+                     str(held[-1]), "--no-replay", "--out", str(tmp_path / f"run{seed}")]) == 0
+    capsys.readouterr()
+    model = tmp_path / "model"
+    assert main(["fit", *map(str, flow["logs"]), "--calibration-logs", *map(str, held),
+                 "--out", str(model)]) == 0
+    assert "std calibrated on 2 held-out motions" in capsys.readouterr().out
+    fit = json.loads((model / "fit.json").read_text())
+    calibration = fit["calibration"]
+    assert calibration["motions"] == 2 and calibration["logs"] == [str(p.resolve()) for p in held]
+    assert len(calibration["scale"]) == 2 and all(k >= 0 for k in calibration["scale"])
+    assert all(0.0 <= c <= 1.0 for c in calibration["coverage_2sigma"])
+    assert json.loads((model / "residual.json").read_text())["std_scale"] == calibration["scale"]
+    plain = json.loads((flow["model"] / "fit.json").read_text())
+    assert fit["held_out_nmse"] == plain["held_out_nmse"] and fit["n_train"] == plain["n_train"]
+
+
+def test_a_calibration_log_that_is_a_training_log_exits_2(flow, tmp_path, capsys):
+    log = str(flow["logs"][0])
+    assert main(["fit", log, "--calibration-logs", log, "--out", str(tmp_path / "m")]) == 2
+    assert "a calibration log must not be a training log as well" in capsys.readouterr().err
+    assert not (tmp_path / "m").exists()
 
 
 def test_fit_on_a_bad_log_exits_2_naming_the_file_and_row(flow, tmp_path, capsys):

@@ -16,6 +16,7 @@ from ..files import run_folder
 from ..progress import QUIET, Progress
 from ..scenarios import RunConfig, Scenario, ScenarioResult, nominal_model_result, timed_simulation
 from ..sim.logs import SensorLog
+from .calibration import calibrate
 from .dataset import ResidualData
 from .error_bound import bound_summary, rollout_error_bound
 from .options import DEFAULT_PRIOR_MEAN, LearningOptions
@@ -40,6 +41,7 @@ def fit_from_logs(
     seed: int = 0,
     progress: Progress = QUIET,
     prior_mean: str = DEFAULT_PRIOR_MEAN,
+    calibration_logs: Sequence[str | os.PathLike] = (),
 ) -> dict:
     """Fit a residual model from sensor logs and save it to ``out_dir`` with ``fit.json``.
 
@@ -47,7 +49,11 @@ def fit_from_logs(
     are estimated from the logged positions (non-causal Savitzky–Golay), the targets formed
     against ``nominal``, a random ``HELD_OUT_FRACTION`` of the samples held out, and one GP
     per joint fitted with the arm's learning defaults, over ``prior_mean`` (one of
-    :data:`~gp_ctc.learning.rigid_body_mean.PRIOR_MEANS`, as the offline scenarios). The folder is
+    :data:`~gp_ctc.learning.rigid_body_mean.PRIOR_MEANS`, as the offline scenarios). With
+    ``calibration_logs`` (logs of other motions, none of them in ``log_paths``), the GPs' std is
+    calibrated on them (:func:`~gp_ctc.learning.calibration.calibrate`: each log one motion,
+    each motion's coverage checked with the factor from the others) and fit.json records it
+    under ``calibration``; without them the std stays as fitted. The folder is
     written whole or not at all (:func:`gp_ctc.files.run_folder`: a temporary sibling renamed
     into place, under the folder's lock, taken before the fit; a folder that holds something
     other than a saved model is refused, the leftovers of a killed fit are removed).
@@ -60,9 +66,14 @@ def fit_from_logs(
     if not paths:
         raise InputError("give at least one log file")
     logs = [SensorLog.load(p, nominal.joint_names) for p in paths]
+    held_paths = [Path(p) for p in calibration_logs]
+    for path in held_paths:
+        if any(path.resolve() == p.resolve() for p in paths):
+            raise InputError(f"{path}: a calibration log must not be a training log as well")
+    held_logs = [SensorLog.load(p, nominal.joint_names) for p in held_paths]
     opts = LearningOptions().resolved(nominal, "encoder")
     dt = logs[0].dt
-    for path, log in zip(paths, logs, strict=True):
+    for path, log in zip(paths + held_paths, logs + held_logs, strict=True):
         if abs(log.dt - dt) > 1e-3 * dt:
             raise InputError(f"{path}: sampled every {log.dt:.6g} s, {paths[0]} every {dt:.6g} s")
     every = max(1, int(round(opts.sample_dt / dt)))
@@ -76,6 +87,12 @@ def fit_from_logs(
         progress("fit", f"fitting {nominal.nv} GPs on {len(train)} samples, m = {active_points}")
         residual = GPResidual(nominal.nv, opts.feature, active_points, objective=opts.objective,
                               em_starts=opts.em_starts, seed=seed, prior_mean=mean).fit(train)
+        calibration = None
+        if held_logs:
+            progress("fit", f"calibrating the std on {len(held_logs)} held-out logs")
+            held = residual_data_from_logs(nominal, held_logs, every, opts.half_window)
+            calibration = {"logs": [str(p.resolve()) for p in held_paths],
+                           **calibrate(residual, held)}
         report = {
             "arm": nominal.name,
             "joint_names": nominal.joint_names,
@@ -91,6 +108,7 @@ def fit_from_logs(
             "feature": opts.feature,
             "prior_mean": prior_mean,
             "fit_seconds": residual.fit_seconds,
+            "calibration": calibration,
         }
         residual.save(tmp)
         (tmp / "fit.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
