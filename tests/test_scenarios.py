@@ -10,6 +10,7 @@ import pytest
 
 from gp_ctc.arms.pairs import load_arm_pair, reference_trajectory, training_box, unseen_trajectory
 from gp_ctc.cli import main
+from gp_ctc.errors import InputError
 from gp_ctc.learning.residual import GPResidual
 from gp_ctc.scenarios import SCENARIOS, RunConfig, run_scenario
 
@@ -86,6 +87,19 @@ def test_active_points_must_be_positive(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["run", "gp-offline-known", "--active-points", "0"])
     assert exc.value.code == 2 and "--active-points: must be >= 1" in capsys.readouterr().err
+
+
+def test_calibrate_std_false_keeps_the_std_as_fitted(tmp_path):
+    """The option off: no calibration block, the latent coverage as fitted; a non-boolean value
+    is refused, naming the option."""
+    config = _small_config("gp-offline-unknown")
+    options = {**config.options, "n_test_trajectories": 2, "calibrate_std": False}
+    metrics = run_scenario("gp-offline-unknown", dataclasses.replace(config, options=options), tmp_path)
+    gp = metrics["gp"]
+    assert gp["calibration"] is None and gp["test_coverage_2sigma"] == gp["test_coverage_2sigma_fitted"]
+    bad = dataclasses.replace(config, options={**config.options, "calibrate_std": "no"})
+    with pytest.raises(InputError, match="calibrate_std must be true or false"):
+        run_scenario("gp-offline-unknown", bad, tmp_path / "bad")
 
 
 def test_the_combined_basis_runs_a_scenario_and_reports_both_bases(tmp_path):

@@ -147,7 +147,8 @@ def offline_result(
     check = None if held_logs is None else held_out_log_check(residual, held_logs)
     left_out = [] if check is None else leave_out_unhelpful(residual, check)
     fitted_coverage = _coverage(residual, test)  # the latent band as fitted, before calibration
-    calibration = None if held_logs is None else calibrate(residual, held_logs)
+    calibration = (calibrate(residual, held_logs) if held_logs is not None and opts.calibrate_std
+                   else None)
     plant = config.plant_for(arms)
     baseline, _ = timed_simulation(plant, config.controller(arms.nominal), trajectory, config,
                                    sensors=sensors)

@@ -70,6 +70,10 @@ class LearningOptions:
             COMs and inertias, as on every randomly perturbed URDF arm here, lies wholly in its
             span, so the GPs are left what a real arm adds (friction, flexibility) or, on the
             2R, the changed link lengths; docs/any-arm.md.
+        calibrate_std: Offline fits with held-out logs: scale each GP's std on them
+            (:mod:`~gp_ctc.learning.calibration`; the default). False keeps the std as fitted:
+            wider on most arms, so a more conservative tracking-error bound, and a predictive
+            band that holds more than the held-out targets need (docs/uncertainty.md).
         gp_query: Where the controller evaluates the GPs: ``desired_velocity`` ((q, q̇_d, v):
             the measured position, the desired velocity, the commanded acceleration; the
             default), ``measured`` ((q, q̂̇, v), q̂̇ a Kalman estimate with encoder sensing; the
@@ -135,6 +139,7 @@ class LearningOptions:
     n_test_trajectories: int = 3
     objective: str = "dtc"
     prior_mean: str | None = None
+    calibrate_std: bool = True
     gp_query: str = DEFAULT_GP_QUERY
     residual_basis: str = "torque"
     online_update_every: int = 5
@@ -175,6 +180,8 @@ class LearningOptions:
                              f"{RESIDUAL_BASES}")
         if self.gp_query not in GP_QUERIES:
             raise InputError(f"unknown gp_query '{self.gp_query}'; choose from {GP_QUERIES}")
+        if not isinstance(self.calibrate_std, bool):
+            raise InputError(f"calibrate_std must be true or false, got {self.calibrate_std!r}")
         data = self.training_data or ("model" if sensing == "ideal" else "logs")
         if data not in TRAINING_DATA:
             raise InputError(f"unknown training_data '{data}'; choose from {TRAINING_DATA}")
