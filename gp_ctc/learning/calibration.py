@@ -10,7 +10,7 @@ Each GP's latent std σ is scaled by one factor κ ≥ 0 (:meth:`GPResidual.cali
 predictive band ±2 sqrt(κ²σ² + σ_n²) (σ_n² the GP's fitted noise variance) holds
 ``TARGET_COVERAGE`` of their measured targets, in the GP's own basis. A sample is inside from
 κ_i = sqrt(max(0, r_i²/4 − σ_n²)) / σ_i on (r_i its error); of the factors whose coverage is
-the target's within sampling error, the one nearest 1 is taken (:func:`std_scale`): a band
+the target's within two binomial standard errors, the one nearest 1 is taken (:func:`std_scale`): a band
 already at the target is left as fitted, and one too wide is narrowed no further than the logs
 ask. Where the latent error is far below the noise, the logs cannot resolve it (the coverage
 hardly moves with κ), and the std is left as wide as they allow. The controller's std, the
@@ -33,10 +33,13 @@ from .combined import CombinedResidual
 from .dataset import ResidualData
 from .residual import GPResidual
 
-__all__ = ["MAX_SCALE", "TARGET_COVERAGE", "calibrate", "scale_thresholds", "std_scale"]
+__all__ = ["MAX_SCALE", "TARGET_COVERAGE", "TOLERANCE_Z", "calibrate", "scale_thresholds", "std_scale"]
 
 TARGET_COVERAGE = 0.95
 """Share of held-out targets the calibrated predictive ±2σ band is to hold."""
+TOLERANCE_Z = 2.0
+"""A band is moved only if its coverage is more than this many binomial standard errors,
+sqrt(p (1 − p) / n), from p = ``TARGET_COVERAGE`` (a two-sided test at about 95 %)."""
 MAX_SCALE = 1e3
 """Largest factor on a GP's std (a GP whose std is zero where its errors are)."""
 
@@ -64,7 +67,7 @@ def scale_thresholds(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) ->
 
 def std_scale(thresholds: np.ndarray) -> np.ndarray:
     """κ per GP, (k,), from :func:`scale_thresholds`' (n, k): the factor nearest 1 whose
-    coverage is within one binomial standard error, sqrt(p (1 − p) / n), of p =
+    coverage is within ``TOLERANCE_Z`` binomial standard errors, sqrt(p (1 − p) / n), of p =
     ``TARGET_COVERAGE`` (if none is, nearest the level nearest p), capped at ``MAX_SCALE``.
 
     The coverage c(κ) = #{κ_i ≤ κ} / n is a step function: it is j/n on [κ_(j), κ_(j+1)) (κ_(j)
@@ -75,7 +78,7 @@ def std_scale(thresholds: np.ndarray) -> np.ndarray:
     """
     t = np.sort(thresholds, axis=0)
     n = t.shape[0]
-    tolerance = np.sqrt(TARGET_COVERAGE * (1.0 - TARGET_COVERAGE) / max(n, 1))
+    tolerance = TOLERANCE_Z * np.sqrt(TARGET_COVERAGE * (1.0 - TARGET_COVERAGE) / max(n, 1))
     out = np.ones(t.shape[1])
     for g in range(t.shape[1]):
         col = t[:, g]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gp_ctc.errors import InputError
-from gp_ctc.learning.calibration import TARGET_COVERAGE, calibrate, scale_thresholds, std_scale
+from gp_ctc.learning.calibration import TARGET_COVERAGE, TOLERANCE_Z, calibrate, scale_thresholds, std_scale
 from gp_ctc.learning.dataset import ResidualData, random_training_trajectories, residual_dataset
 from gp_ctc.learning.diagnostics import held_out_log_check
 from gp_ctc.learning.residual import GPResidual
@@ -90,10 +90,12 @@ def test_calibrate_scales_the_std_and_checks_motion_by_motion(fitted):
     np.testing.assert_array_equal(mean1, mean0)
     np.testing.assert_allclose(std1, std0 * kappa, rtol=1e-12)
     after = held_out_log_check(residual, held)["coverage_2sigma"]
-    tolerance = np.sqrt(TARGET_COVERAGE * (1 - TARGET_COVERAGE) / len(held)) + 1.0 / len(held)
-    assert kappa[0] < 1.0 < kappa[1], kappa  # this fit's bands: one too wide, one too narrow
+    tolerance = (TOLERANCE_Z * np.sqrt(TARGET_COVERAGE * (1 - TARGET_COVERAGE) / len(held))
+                 + 1.0 / len(held))
+    assert kappa[1] > 1.0, kappa  # this fit's joint-2 band is too narrow
     assert all(abs(c - TARGET_COVERAGE) <= tolerance for c in after), (after, kappa)
-    assert all(abs(c - TARGET_COVERAGE) > tolerance for c in before), before
+    for c, k in zip(before, kappa, strict=True):  # moved exactly where it was off the target
+        assert (abs(c - TARGET_COVERAGE) > tolerance - 1.0 / len(held)) == (k != 1.0), (before, kappa)
     # leave-one-motion-out, recomputed directly
     X = residual.inputs(held.q, held.dq, held.ddq)
     for j, gp in enumerate(residual.gps):
