@@ -165,9 +165,10 @@ def markdown(args, state: State) -> str:
     minutes = sum(state.runs[f"{a}/{s}/{v}"].get("seconds", 0.0) for a, s, v in done) / 60
     progress = "" if len(done) == len(keys) else f"**In progress: {len(done)} of {len(keys)} runs.** "
     verdict = ["| variant | options | runs | no joint below 1× | ≥ 3× on every joint | "
-               "coverage in [90 %, 99 %] on every joint | held-out logs: predictive coverage in "
-               "[90 %, 99 %] on every GP, as fitted | calibrated: held-out logs' predictive "
-               "coverage in [90 %, 99 %] on every GP (each motion on the others) | "
+               "latent coverage (truth) in [90 %, 99 %] on every joint | "
+               "held-out logs: predictive coverage in [90 %, 99 %] on every GP, as fitted | "
+               "calibrated: held-out logs' predictive coverage in [90 %, 99 %] on every GP "
+               "(each motion on the others) | "
                "lowest improvement (arm, seed, joint) |",
                "|---|---|---|---|---|---|---|---|---|"]
     rows = ["| variant | arm | seed | improvement per joint | held-out nMSE | ±2σ coverage | "

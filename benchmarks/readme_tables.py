@@ -280,7 +280,7 @@ def _arms(sections: dict[str, str], link: str) -> str:
     """Arms nobody tuned for: each variant's verdicts on the rigid plant (section ``arms``) and on
     typical plant effects (``arms_typical``, when measured)."""
     names = [n for n in ("arms", "arms_typical") if n in sections] or ["arms"]
-    keep = ("variant", "options", "runs", "no joint below", "≥ 3×", "coverage in", "calibrated:",
+    keep = ("variant", "options", "runs", "no joint below", "≥ 3×", "latent coverage", "calibrated:",
             "lowest")
     header, rows = None, []
     for name in names:
