@@ -31,6 +31,7 @@ import numpy as np
 
 from .combined import CombinedResidual
 from .dataset import ResidualData
+from .diagnostics import gp_parts, noise_variances
 from .residual import GPResidual
 
 __all__ = ["MAX_SCALE", "TARGET_COVERAGE", "TOLERANCE_Z", "calibrate", "scale_thresholds", "std_scale"]
@@ -42,10 +43,6 @@ TOLERANCE_Z = 2.0
 sqrt(p (1 − p) / n), from p = ``TARGET_COVERAGE`` (a two-sided test at about 95 %)."""
 MAX_SCALE = 1e3
 """Largest factor on a GP's std (a GP whose std is zero where its errors are)."""
-
-
-def _parts(residual: GPResidual | CombinedResidual) -> list[GPResidual]:
-    return [residual.torque, residual.acceleration] if isinstance(residual, CombinedResidual) else [residual]
 
 
 def scale_thresholds(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> np.ndarray:
@@ -117,10 +114,9 @@ def calibrate(residual: GPResidual | CombinedResidual, data: ResidualData) -> di
     if len(motions) < 2:
         return out
     scales, covered, before = [], [], []
-    for part in _parts(residual):
+    for part in gp_parts(residual):
         err, std = _own_basis_errors(part, data)
-        noise_var = np.array([float(gp.params_["noise_var"]) for gp in part.gps])
-        kappa_i = scale_thresholds(err, std, noise_var)
+        kappa_i = scale_thresholds(err, std, noise_variances(part))
         inside = np.zeros(err.shape, dtype=bool)
         for motion in motions:
             this = data.motion == motion

@@ -33,20 +33,27 @@ from .combined import CombinedResidual
 from .dataset import ResidualData
 from .residual import GPResidual
 
-__all__ = ["HARM_Z", "held_out_log_check", "leave_out_unhelpful"]
+__all__ = ["HARM_Z", "gp_parts", "held_out_log_check", "leave_out_unhelpful", "noise_variances"]
 
 HARM_Z = 3.0
 """A GP whose mean moves the held-out logs' targets away with z above this is left out."""
 
 
-def _parts(residual: GPResidual | CombinedResidual) -> list[GPResidual]:
+def gp_parts(residual: GPResidual | CombinedResidual) -> list[GPResidual]:
+    """The residual's GP sets in the order their GPs are reported: the combined residual's
+    torque part, then its acceleration part; a plain residual alone."""
     return [residual.torque, residual.acceleration] if isinstance(residual, CombinedResidual) else [residual]
+
+
+def noise_variances(part: GPResidual) -> np.ndarray:
+    """Each GP's fitted noise variance in its own basis, (nv,)."""
+    return np.array([float(gp.params_["noise_var"]) for gp in part.gps])
 
 
 def _one_basis(residual: GPResidual, data: ResidualData) -> dict[str, list[float]]:
     targets = residual.own_basis_targets(data)
     mean, std = residual.own_basis(data.q, data.dq, data.ddq)
-    noise_var = np.array([float(gp.params_["noise_var"]) for gp in residual.gps])
+    noise_var = noise_variances(residual)
     err = targets - mean
     band = 2.0 * np.sqrt(np.square(std) + noise_var)
     mse = np.mean(np.square(err), axis=0)
@@ -65,7 +72,7 @@ def held_out_log_check(residual: GPResidual | CombinedResidual, data: ResidualDa
     acceleration GPs'), on held-out log data, for the GPs as currently applied (offline runs
     check before :func:`leave_out_unhelpful`)."""
     out: dict = {"n": len(data), "nmse": [], "coverage_2sigma": [], "error_ratio": [], "harm_z": []}
-    for part in _parts(residual):
+    for part in gp_parts(residual):
         for key, values in _one_basis(part, data).items():
             out[key] += values
     return out
@@ -76,7 +83,7 @@ def leave_out_unhelpful(residual: GPResidual | CombinedResidual, check: dict) ->
     residual) is above ``HARM_Z``; one entry ``{"gp", "basis", "joint", "error_ratio", "harm_z"}``
     per GP left out (``gp`` indexes the check's lists, ``joint`` the arm's joints from 0)."""
     left, start = [], 0
-    for part in _parts(residual):
+    for part in gp_parts(residual):
         z = check["harm_z"][start:start + part.nv]
         bad = [j for j in range(part.nv) if z[j] > HARM_Z]
         part.leave_out(bad)
