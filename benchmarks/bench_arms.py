@@ -101,6 +101,7 @@ def record(metrics: dict) -> dict:
             "log_coverage": logs.get("coverage_2sigma"), "log_nmse": logs.get("nmse"),
             "cal_coverage": (gp.get("calibration") or {}).get("coverage_2sigma"),
             "cal_scale": (gp.get("calibration") or {}).get("scale"),
+            "cal_noise_scale": (gp.get("calibration") or {}).get("noise_scale"),
             "coverage_fitted": gp.get("test_coverage_2sigma_fitted"),
             "left_out": [g["gp"] for g in gp.get("left_out") or []],
             "fit_seconds": gp["fit_seconds"], "n_train": gp["n_train"],
@@ -158,6 +159,15 @@ def _imp(values) -> str:
     return " / ".join(f"**{v:.3g}**" if v < TARGET else f"{v:.3g}" for v in values)
 
 
+def _factors(r: dict) -> str:
+    """A run's calibration factors per GP: κ, with λ in brackets where it is not 1."""
+    if not r.get("cal_scale"):
+        return "—"
+    lams = r.get("cal_noise_scale") or [1.0] * len(r["cal_scale"])
+    return " / ".join(f"{k:.2g}" + ("" if lam == 1.0 else f" ({lam:.2g})")
+                      for k, lam in zip(r["cal_scale"], lams, strict=True))
+
+
 def markdown(args, state: State) -> str:
     """The section: per variant the targets' verdicts, then every run."""
     keys = [(a, s, v) for v in args.variants for a in args.arms for s in _seeds(args, v)]
@@ -172,7 +182,7 @@ def markdown(args, state: State) -> str:
                "lowest improvement (arm, seed, joint) |",
                "|---|---|---|---|---|---|---|---|---|"]
     rows = ["| variant | arm | seed | improvement per joint | held-out nMSE | ±2σ coverage | "
-            "held-out logs: predictive ±2σ coverage, as fitted → calibrated | std factor | "
+            "held-out logs: predictive ±2σ coverage, as fitted → calibrated | std factor (noise factor) | "
             "bound RMS / error RMS (inside) | fit [s] |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for variant in args.variants:
@@ -208,8 +218,7 @@ def markdown(args, state: State) -> str:
                         + " / ".join(f"{x:.0%}" for x in r["coverage"]) + " | "
                         + _percent(r.get("log_coverage"))
                         + ("" if not r.get("cal_coverage") else " → " + _percent(r["cal_coverage"]))
-                        + " | " + (" / ".join(f"{k:.2g}" for k in r["cal_scale"])
-                                   if r.get("cal_scale") else "—")
+                        + " | " + _factors(r)
                         + f" | {ratio} (≥ {inside:.0%}) | "
                         f"{r['fit_seconds']:.0f} |")
     command = (f"bench_arms.py --arms {' '.join(args.arms)} --seeds {args.seeds} --m {args.m} "
@@ -236,7 +245,8 @@ Held-out logs: the held-out motions logged and estimated as the training data ar
 their measured targets inside each GP's predictive band ±2 sqrt(σ² + σ_n²), per GP (combined: the
 torque GPs, then the acceleration GPs; docs/uncertainty.md): as fitted, and → with σ calibrated
 (`gp_ctc/learning/calibration.py`), each motion's coverage with the factor from the other held-out
-motions; std factor: the one the run applies; "—" for runs recorded before it.
+motions; std factor: the one the run applies to σ (in brackets the factor on σ_n in the predictive
+band, where it is not 1: the noise alone held more than the target); "—" for runs recorded before it.
 Bound: the posterior's tracking-error bound
 (docs/uncertainty.md), its RMS over the measured error's per joint, and the smallest fraction of
 samples inside it over the joints.

@@ -117,9 +117,12 @@ def _print_calibration(calibration: dict | None) -> None:
               f"motions, there were {calibration['motions']}")
         return
     scales = ", ".join(f"{k:.2g}" for k in calibration["scale"])
+    lams = calibration.get("noise_scale") or [1.0] * len(calibration["scale"])
+    noise = ("" if all(lam == 1.0 for lam in lams) else
+             "; noise factors [" + ", ".join(f"{lam:.2g}" for lam in lams) + "]")
     covered = ", ".join(f"{c:.0%}" for c in calibration["coverage_2sigma"])
     print(f"gp-ctc: the GPs' std calibrated on {calibration['motions']} held-out motions: factors "
-          f"[{scales}]; predictive ±2σ coverage of each motion's targets, calibrated on the "
+          f"[{scales}]{noise}; predictive ±2σ coverage of each motion's targets, calibrated on the "
           f"others: [{covered}]")
 
 

@@ -16,11 +16,17 @@ ask. Where the latent error is far below the noise, the logs cannot resolve it (
 hardly moves with κ), and the std is left as wide as they allow. The controller's std, the
 tracking-error bound and every reported band use κσ.
 
+Where the noise alone holds more than the tolerance allows (no κ can narrow the band enough:
+σ_n wider than the held-out errors, or a noise lighter-tailed than a Gaussian's), the noise std
+of the predictive band is scaled the same way, by λ ≤ 1 with κσ held (:func:`scales`); λ is 1
+wherever κ suffices. λ enters the predictive bands only
+(:func:`~gp_ctc.learning.diagnostics.noise_variances`), never the controller.
+
 The check (:func:`calibrate`): motion by motion, κ from the *other* held-out motions and the
 band's coverage on this one (leave-one-motion-out); the pooled fraction is what the
 calibration gives data it did not see. Samples within one motion are strongly correlated, so
 a whole motion is the unit held out. With a single held-out motion no check is possible and
-the GPs' std stays as fitted (κ = 1).
+the GPs' std stays as fitted (κ = λ = 1).
 """
 
 from __future__ import annotations
@@ -34,7 +40,8 @@ from .dataset import ResidualData
 from .diagnostics import gp_parts, noise_variances
 from .residual import GPResidual
 
-__all__ = ["MAX_SCALE", "TARGET_COVERAGE", "TOLERANCE_Z", "calibrate", "scale_thresholds", "std_scale"]
+__all__ = ["MAX_SCALE", "TARGET_COVERAGE", "TOLERANCE_Z", "calibrate", "scale_thresholds", "scales",
+           "std_scale"]
 
 TARGET_COVERAGE = 0.95
 """Share of held-out targets the calibrated predictive ±2σ band is to hold."""
@@ -99,32 +106,60 @@ def _own_basis_errors(part: GPResidual, data: ResidualData) -> tuple[np.ndarray,
     return part.own_basis_targets(data) - mean, std
 
 
-def calibrate(residual: GPResidual | CombinedResidual, data: ResidualData) -> dict:
-    """Scale each GP's latent std on held-out logs ``data`` (with ``motion`` recorded), in place.
+def scales(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The latent std's factor κ and the noise std's λ per GP, each (k,), from errors ``err``
+    and the fitted latent ``std`` (n, k) and noise variances (k,).
 
-    Returns ``{"motions", "scale": [...], "coverage_2sigma": [...],
+    κ first (:func:`std_scale`, the noise as fitted); then λ the same way with κσ held: the
+    band ±2 sqrt(κ²σ² + λ²σ_n²). λ is 1 wherever κ alone brings the coverage within the
+    tolerance, and below 1 where the noise alone holds more than that (σ_n wider than the
+    held-out errors; with a non-Gaussian noise, e.g. a quantised one, this happens even where
+    σ_n is their RMS).
+    """
+    kappa = std_scale(scale_thresholds(err, std, noise_var))
+    noise_std = np.broadcast_to(np.sqrt(noise_var), err.shape)
+    lam = std_scale(scale_thresholds(err, noise_std, np.square(kappa * std)))
+    return kappa, lam
+
+
+def _own_basis_errors(part: GPResidual, data: ResidualData) -> tuple[np.ndarray, np.ndarray]:
+    """The part's errors against the measured targets and its latent std as fitted (its
+    calibration reset), (n, nv)."""
+    part.calibrate_std(np.ones(part.nv))
+    mean, std = part.own_basis(data.q, data.dq, data.ddq)
+    return part.own_basis_targets(data) - mean, std
+
+
+def calibrate(residual: GPResidual | CombinedResidual, data: ResidualData) -> dict:
+    """Scale each GP's latent std and noise std on held-out logs ``data`` (with ``motion``
+    recorded), in place (:func:`scales`).
+
+    Returns ``{"motions", "scale": [...], "noise_scale": [...], "coverage_2sigma": [...],
     "coverage_2sigma_before": [...]}``, one entry per GP (the combined residual's torque GPs,
-    then its acceleration GPs): κ from every motion (the one applied), the leave-one-motion-out
-    coverage of the calibrated band, and the same motions' coverage of the band as fitted.
-    With fewer than two motions nothing is scaled and ``scale`` is None.
+    then its acceleration GPs): κ and λ from every motion (the ones applied), the
+    leave-one-motion-out coverage of the calibrated band, and the same motions' coverage of the
+    band as fitted. With fewer than two motions nothing is scaled and ``scale`` and
+    ``noise_scale`` are None.
     """
     motions = np.unique(data.motion) if data.motion is not None else np.zeros(0)
-    out: dict = {"motions": int(len(motions)), "scale": None, "coverage_2sigma": None,
-                 "coverage_2sigma_before": None}
+    out: dict = {"motions": int(len(motions)), "scale": None, "noise_scale": None,
+                 "coverage_2sigma": None, "coverage_2sigma_before": None}
     if len(motions) < 2:
         return out
-    scales, covered, before = [], [], []
+    kappas, lams, covered, before = [], [], [], []
     for part in gp_parts(residual):
         err, std = _own_basis_errors(part, data)
-        kappa_i = scale_thresholds(err, std, noise_variances(part))
+        noise_var = noise_variances(part)
         inside = np.zeros(err.shape, dtype=bool)
         for motion in motions:
             this = data.motion == motion
-            inside[this] = kappa_i[this] <= std_scale(kappa_i[~this])
-        kappa = std_scale(kappa_i)
-        part.calibrate_std(kappa)
-        scales += kappa.tolist()
+            k, lam = scales(err[~this], std[~this], noise_var)
+            inside[this] = np.square(err[this]) <= 4.0 * (np.square(k * std[this]) + lam**2 * noise_var)
+        kappa, lam = scales(err, std, noise_var)
+        part.calibrate_std(kappa, lam)
+        kappas += kappa.tolist()
+        lams += lam.tolist()
         covered += inside.mean(axis=0).tolist()
-        before += (kappa_i <= 1.0).mean(axis=0).tolist()
-    out.update(scale=scales, coverage_2sigma=covered, coverage_2sigma_before=before)
+        before += (np.square(err) <= 4.0 * (np.square(std) + noise_var)).mean(axis=0).tolist()
+    out.update(scale=kappas, noise_scale=lams, coverage_2sigma=covered, coverage_2sigma_before=before)
     return out

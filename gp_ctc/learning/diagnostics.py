@@ -46,8 +46,9 @@ def gp_parts(residual: GPResidual | CombinedResidual) -> list[GPResidual]:
 
 
 def noise_variances(part: GPResidual) -> np.ndarray:
-    """Each GP's fitted noise variance in its own basis, (nv,)."""
-    return np.array([float(gp.params_["noise_var"]) for gp in part.gps])
+    """Each GP's noise variance in its own basis as its predictive band uses it, (nv,): the
+    fitted one times the squared calibrated noise factor (``part.noise_scale``)."""
+    return np.array([float(gp.params_["noise_var"]) for gp in part.gps]) * np.square(part.noise_scale)
 
 
 def _one_basis(residual: GPResidual, data: ResidualData) -> dict[str, list[float]]:

@@ -16,7 +16,7 @@ from .basis import BASES, AccelerationBasis
 from .dataset import POINT_MAPS, ResidualData, features
 from .rigid_body_mean import RigidBodyMean
 
-__all__ = ["GPResidual", "held_out_nmse"]
+__all__ = ["GPResidual", "checked_scale", "held_out_nmse"]
 
 class GPResidual:
     """Learned torque residual Δu(q, q̇, q̈) [N m]: one independent SparseGP per joint.
@@ -89,6 +89,7 @@ class GPResidual:
         self._has_data = False
         self.applied = np.ones(self.nv, dtype=bool)  # False: the GP's mean is left out (leave_out)
         self.std_scale = np.ones(self.nv)  # factor on each GP's own-basis std (calibrate_std)
+        self.noise_scale = np.ones(self.nv)  # factor on each GP's noise std in predictive bands
         self._calibrated = False
 
     @property
@@ -192,14 +193,16 @@ class GPResidual:
                 raise InputError(f"no GP {j}: the residual has {self.nv}")
             self.applied[int(j)] = False
 
-    def calibrate_std(self, scale: np.ndarray) -> None:
-        """Multiply each GP's own-basis std (after :meth:`leave_out`'s) by ``scale`` (nv,), ≥ 0
-        (:mod:`~gp_ctc.learning.calibration`); ones undo it."""
-        scale = np.asarray(scale, dtype=np.float64)
-        if scale.shape != (self.nv,) or not np.all(np.isfinite(scale)) or np.any(scale < 0):
-            raise InputError(f"a std scale must be {self.nv} finite values >= 0, got {scale.tolist()}")
-        self.std_scale = scale.copy()
-        self._calibrated = bool(np.any(scale != 1.0))
+    def calibrate_std(self, scale: np.ndarray, noise_scale: np.ndarray | None = None) -> None:
+        """Multiply each GP's own-basis latent std (after :meth:`leave_out`'s) by ``scale``
+        (nv,), and the noise std of its predictive band by ``noise_scale`` (nv,; None: ones),
+        all finite and ≥ 0 (:mod:`~gp_ctc.learning.calibration`); ones undo it. Only the
+        latent std reaches the controller; the noise factor enters the predictive bands alone
+        (:func:`~gp_ctc.learning.diagnostics.noise_variances`)."""
+        self.std_scale = checked_scale(scale, self.nv, "a std scale")
+        self.noise_scale = checked_scale(np.ones(self.nv) if noise_scale is None else noise_scale,
+                                         self.nv, "a noise scale")
+        self._calibrated = bool(np.any(self.std_scale != 1.0))
 
     def _gated(self, mean: np.ndarray, std: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
         """Own-basis mean and std with the left-out GPs' means removed, then the std calibrated
@@ -373,4 +376,13 @@ def _gp_settings(kwargs: dict) -> dict:
         single = {f.name: out.pop(f.name) for f in dataclasses.fields(cls) if f.name in out}
         if single:
             out[group] = dataclasses.replace(out.get(group) or cls(), **single)
+    return out
+
+
+def checked_scale(value, nv: int, what: str) -> np.ndarray:
+    """``value`` as a new (nv,) float64 array of finite factors ≥ 0; ``what`` names it in the
+    error."""
+    out = np.array(value, dtype=np.float64)
+    if out.shape != (nv,) or not np.all(np.isfinite(out)) or np.any(out < 0):
+        raise InputError(f"{what} must be {nv} finite values >= 0, got {out.tolist()}")
     return out

@@ -18,7 +18,7 @@ from ..files import write_text_atomic
 from ..gp import MultiOutputSparseGP, SparseGP
 from .basis import BASES
 from .dataset import FEATURE_MAPS, features
-from .residual import GPResidual
+from .residual import GPResidual, checked_scale
 from .rigid_body_mean import RigidBodyMean
 
 __all__ = ["RESIDUAL_FORMAT", "load_residual", "save_residual"]
@@ -38,6 +38,7 @@ def save_residual(residual: GPResidual, folder: str | os.PathLike) -> Path:
             "n_active": residual.n_active, "fit_seconds": residual.fit_seconds,
             "offset": residual.offset.tolist(), "basis": residual.basis,
             "applied": residual.applied.tolist(), "std_scale": residual.std_scale.tolist(),
+            "noise_scale": residual.noise_scale.tolist(),
             "prior_mean": None if residual.prior_mean is None else residual.prior_mean.to_dict()}
     write_text_atomic(folder / "residual.json", json.dumps(meta, indent=2))
     return folder
@@ -48,9 +49,9 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
     file and the field.
 
     ``residual.json`` must give a format version, ``nv`` >= 1, a known ``feature``,
-    ``n_active`` >= 1 and an ``offset`` of nv finite numbers (``applied`` and ``std_scale``,
-    absent in older files, default to every GP applied and unscaled); the folder must hold exactly
-    ``gp_0.npz`` ... ``gp_<nv-1>.npz``, each a valid model (see
+    ``n_active`` >= 1 and an ``offset`` of nv finite numbers (``applied``, ``std_scale``
+    and ``noise_scale``, absent in older files, default to every GP applied and unscaled);
+    the folder must hold exactly ``gp_0.npz`` ... ``gp_<nv-1>.npz``, each a valid model (see
     :func:`gp_ctc.gp.load_model`) of the feature's input size.
 
     Args:
@@ -110,14 +111,7 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
     if not (isinstance(applied, list) and len(applied) == nv and all(isinstance(a, bool) for a in applied)):
         raise InputError(f"{path}: field 'applied' must be a list of {nv} true/false values")
     out.applied = np.array(applied, dtype=bool)
-    scale = meta.get("std_scale", [1.0] * nv)
-    if not (isinstance(scale, list) and len(scale) == nv
-            and all(isinstance(k, (int, float)) and not isinstance(k, bool) for k in scale)):
-        raise InputError(f"{path}: field 'std_scale' must be a list of {nv} numbers")
-    try:
-        out.calibrate_std(np.array(scale, dtype=np.float64))
-    except InputError as exc:
-        raise InputError(f"{path}: field 'std_scale': {exc}") from None
+    out.calibrate_std(*(_scale_field(meta, key, nv, path) for key in ("std_scale", "noise_scale")))
     described = meta.get("prior_mean")
     if described is not None:
         if not isinstance(described, dict) or described.get("kind") != "rigid_body":
@@ -128,3 +122,12 @@ def load_residual(folder: str | os.PathLike, model=None) -> GPResidual:
                              "GPResidual.load(folder, model=...)")
         out.prior_mean = RigidBodyMean.from_dict(described, model, where=f"{path}: prior_mean")
     return out
+
+
+def _scale_field(meta: dict, key: str, nv: int, path: Path) -> np.ndarray:
+    """A calibration factor list of residual.json (absent in older files: ones), (nv,)."""
+    scale = meta.get(key, [1.0] * nv)
+    if not (isinstance(scale, list) and len(scale) == nv
+            and all(isinstance(k, (int, float)) and not isinstance(k, bool) for k in scale)):
+        raise InputError(f"{path}: field '{key}' must be a list of {nv} numbers")
+    return checked_scale(scale, nv, f"{path}: field '{key}'")

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 
 from gp_ctc.errors import InputError
-from gp_ctc.learning.calibration import TARGET_COVERAGE, TOLERANCE_Z, calibrate, scale_thresholds, std_scale
+from gp_ctc.learning.calibration import (
+    TARGET_COVERAGE,
+    TOLERANCE_Z,
+    calibrate,
+    scale_thresholds,
+    scales,
+    std_scale,
+)
 from gp_ctc.learning.dataset import ResidualData, random_training_trajectories, residual_dataset
 from gp_ctc.learning.diagnostics import held_out_log_check
 from gp_ctc.learning.residual import GPResidual
@@ -56,6 +63,26 @@ def test_a_band_at_the_target_is_left_as_fitted_and_noise_alone_does_not_zero_it
     assert 0.29 < kappa < 0.3
     # a zero std where the errors are: no factor helps, the std stays as fitted
     assert std_scale(np.full((10, 1), np.inf))[0] == 1.0
+
+
+def test_a_noise_wider_than_the_errors_is_narrowed_and_one_that_fits_is_not():
+    """Uniform errors of RMS σ_n: the noise alone holds 100 % of them at ±2σ_n, so no κ can
+    narrow the band to 95 %; λ does, to where a uniform's 95 % quantile lies (0.95·√3/2 σ_n),
+    with κσ held. Gaussian errors of variance σ² + σ_n²: κ alone suffices and λ stays 1."""
+    rng = np.random.default_rng(2)
+    n, noise_var = 4000, np.array([0.5, 0.5])
+    std = np.full((n, 2), 0.05)
+    uniform = rng.uniform(-1.0, 1.0, n) * np.sqrt(3 * noise_var[0])
+    gaussian = rng.normal(size=n) * np.sqrt(0.05**2 + noise_var[1])
+    err = np.column_stack([uniform, gaussian])
+    kappa, lam = scales(err, std, noise_var)
+    assert lam[1] == 1.0 and kappa[1] == 1.0, (kappa, lam)
+    assert kappa[0] <= 1.0
+    expected = TARGET_COVERAGE * np.sqrt(3.0) / 2.0
+    assert lam[0] == pytest.approx(expected, abs=0.02), lam
+    inside = np.abs(err) <= 2.0 * np.sqrt(np.square(kappa * std) + lam**2 * noise_var)
+    tolerance = TOLERANCE_Z * np.sqrt(TARGET_COVERAGE * (1 - TARGET_COVERAGE) / n) + 1.0 / n
+    assert np.all(np.abs(inside.mean(axis=0) - TARGET_COVERAGE) <= tolerance), inside.mean(axis=0)
 
 
 @pytest.fixture(scope="module")
@@ -121,20 +148,40 @@ def test_one_motion_is_not_checkable_and_changes_nothing(fitted):
     residual = _residual(train)
     one = ResidualData(held.q, held.dq, held.ddq, held.y, held.y_clean, held.noise_std,
                        np.zeros(len(held), dtype=int))
-    assert calibrate(residual, one) == {"motions": 1, "scale": None, "coverage_2sigma": None,
-                                        "coverage_2sigma_before": None}
+    assert calibrate(residual, one) == {"motions": 1, "scale": None, "noise_scale": None,
+                                        "coverage_2sigma": None, "coverage_2sigma_before": None}
     assert calibrate(residual, ResidualData(held.q, held.dq, held.ddq, held.y, held.y_clean,
                                             held.noise_std))["scale"] is None
     assert residual.std_scale.tolist() == [1.0, 1.0]
+
+
+def test_the_noise_factor_enters_the_predictive_band_and_never_the_controller(fitted):
+    train, held = fitted
+    residual = _residual(train)
+    state = (held.q[5], held.dq[5], held.ddq[5])
+    mean0, std0 = residual.predict_step(*state)
+    before = held_out_log_check(residual, held)["coverage_2sigma"]
+    residual.calibrate_std(np.ones(2), np.array([0.5, 1.0]))
+    np.testing.assert_array_equal(residual.predict_step(*state)[1], std0)
+    np.testing.assert_array_equal(residual.predict_step(*state)[0], mean0)
+    after = held_out_log_check(residual, held)["coverage_2sigma"]
+    assert after[0] < before[0] and after[1] == before[1], (before, after)
+    _, std = residual.own_basis(held.q, held.dq, held.ddq)
+    err = residual.own_basis_targets(held) - residual.own_basis(held.q, held.dq, held.ddq)[0]
+    noise = residual.gps[0].params_["noise_var"] * 0.25
+    assert after[0] == pytest.approx(np.mean(np.abs(err[:, 0]) <= 2 * np.sqrt(std[:, 0] ** 2 + noise)))
 
 
 def test_the_scale_is_saved_and_a_bad_one_is_refused(fitted, tmp_path):
     train, held = fitted
     residual = _residual(train)
     calibrate(residual, held)
+    residual.calibrate_std(residual.std_scale, np.array([0.7, 1.0]))
     residual.save(tmp_path / "m")
     back = GPResidual.load(tmp_path / "m")
     np.testing.assert_array_equal(back.std_scale, residual.std_scale)
+    np.testing.assert_array_equal(back.noise_scale, [0.7, 1.0])
+    assert held_out_log_check(back, held) == held_out_log_check(residual, held)
     np.testing.assert_array_equal(back.predict(held.q, held.dq, held.ddq)[1],
                                   residual.predict(held.q, held.dq, held.ddq)[1])
     meta_path = tmp_path / "m" / "residual.json"
@@ -144,5 +191,16 @@ def test_the_scale_is_saved_and_a_bad_one_is_refused(fitted, tmp_path):
         meta_path.write_text(json.dumps(meta))
         with pytest.raises(InputError, match="residual.json.*std_scale"):
             GPResidual.load(tmp_path / "m")
+    meta["std_scale"] = [1.0, 1.0]
+    for bad in ([1.0, "x"], [0.5], [1.0, -2.0], None):
+        meta["noise_scale"] = bad
+        meta_path.write_text(json.dumps(meta))
+        with pytest.raises(InputError, match="residual.json.*noise_scale"):
+            GPResidual.load(tmp_path / "m")
+    del meta["noise_scale"]  # a file from before the noise factor: unscaled
+    meta_path.write_text(json.dumps(meta))
+    assert GPResidual.load(tmp_path / "m").noise_scale.tolist() == [1.0, 1.0]
     with pytest.raises(InputError, match="std scale"):
         residual.calibrate_std(np.array([1.0, np.nan]))
+    with pytest.raises(InputError, match="noise scale"):
+        residual.calibrate_std(np.ones(2), np.array([1.0, -1.0]))
