@@ -53,7 +53,7 @@ class LearningDefaults:
     feature: str = "auto"
     trajectories_per_joint: int = 8
     crossing_time: float = 2.5
-    em_starts: int = 2
+    em_starts: int = 1
 
     def __post_init__(self) -> None:
         if self.trajectories_per_joint < 1 or self.em_starts < 1 or not self.crossing_time > 0:
