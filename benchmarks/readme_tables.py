@@ -245,8 +245,14 @@ def _speed(sections: dict[str, str], link: str) -> str:
     rows.append(["scikit-learn exact GP against SparseGP m = 200, n = 2,000 (a peer, same run)",
                  f"{exact[fit]} s, SMSE {exact[smse]} against {ours[fit]} s, SMSE {ours[smse]}",
                  re.sub(r".*\(x([\d.]+) faster\).*", r"ours \1× faster", ours[ratio])])
+    fits = _tables(sections, "fit_time")[0]
+    medians = [r[fits.column("median fit")].split(" / ")[0] for r in fits.rows]
+    met = all(r[1].split(" of ")[0] == r[1].split(" of ")[1] for r in fits.rows)
+    rows.append([f"every joint's fit, {' / '.join(r[0] for r in fits.rows)}, m = 100, defaults (≤ 20 s)",
+                 f"median {' / '.join(medians)} s; " + ", ".join(f"{r[0]} {r[1]} seeds ≤ 20 s" for r in fits.rows),
+                 "met" if met else "NOT met"])
     return (_markdown(["measure (target)", "measured", "status"], rows) + "\n\n"
-            + _source(sections, ["control", "gp_control", "gp"], link))
+            + _source(sections, ["control", "gp_control", "gp", "fit_time"], link))
 
 
 def _choices(sections: dict[str, str], link: str) -> str:
