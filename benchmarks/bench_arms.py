@@ -164,7 +164,7 @@ def _factors(r: dict) -> str:
     if not r.get("cal_scale"):
         return "—"
     lams = r.get("cal_noise_scale") or [1.0] * len(r["cal_scale"])
-    return " / ".join(f"{k:.2g}" + ("" if lam == 1.0 else f" ({lam:.2g})")
+    return " / ".join(f"{k:.2g}" + ("" if lam == 1.0 else f" ({lam:.3g})")
                       for k, lam in zip(r["cal_scale"], lams, strict=True))
 
 
