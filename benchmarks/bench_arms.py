@@ -160,11 +160,13 @@ def _imp(values) -> str:
 
 
 def _factors(r: dict) -> str:
-    """A run's calibration factors per GP: κ, with λ in brackets where it is not 1."""
+    """A run's calibration factors per GP: κ, with λ in brackets where it is not 1 (to three
+    digits: a λ a rounding error below 1, where the band at λ = 1 held one sample too many, is
+    not shown)."""
     if not r.get("cal_scale"):
         return "—"
     lams = r.get("cal_noise_scale") or [1.0] * len(r["cal_scale"])
-    return " / ".join(f"{k:.2g}" + ("" if lam == 1.0 else f" ({lam:.3g})")
+    return " / ".join(f"{k:.2g}" + ("" if abs(lam - 1.0) < 5e-4 else f" ({lam:.3g})")
                       for k, lam in zip(r["cal_scale"], lams, strict=True))
 
 
@@ -237,7 +239,9 @@ def markdown(args, state: State) -> str:
 Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}` with the library's
 defaults (encoder sensing, {plant}, training data from logs of the nominal controller; each
 seed a different real arm) and the variant's options, the same for every arm. `rb-mean`'s prior
-mean is the library's default since 2026-12-18 (`gps-alone`: the default before). Improvement = the
+mean is the library's default since 2026-12-18 (`gps-alone`: the default before); `rb-mean`'s runs
+fit with one EM start, the default since 2026-12-18's tenth session (`gps-alone`'s, older, with
+two). Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
 fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ,
 as the run applies it (calibrated, for runs recorded since 2026-12-18's calibration).
@@ -245,8 +249,9 @@ Held-out logs: the held-out motions logged and estimated as the training data ar
 their measured targets inside each GP's predictive band ±2 sqrt(σ² + σ_n²), per GP (combined: the
 torque GPs, then the acceleration GPs; docs/uncertainty.md): as fitted, and → with σ calibrated
 (`gp_ctc/learning/calibration.py`), each motion's coverage with the factor from the other held-out
-motions; std factor: the one the run applies to σ (in brackets the factor on σ_n in the predictive
-band, where it is not 1: the noise alone held more than the target); "—" for runs recorded before it.
+motions; std factor: the one the run applies to σ (in brackets the factor λ on σ_n in the
+predictive band, where it is not 1 to three digits: the noise alone held more than the target);
+"—" for runs recorded before it.
 Bound: the posterior's tracking-error bound
 (docs/uncertainty.md), its RMS over the measured error's per joint, and the smallest fraction of
 samples inside it over the joints.

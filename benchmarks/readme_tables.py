@@ -249,7 +249,8 @@ def _speed(sections: dict[str, str], link: str) -> str:
     medians = [r[fits.column("median fit")].split(" / ")[0] for r in fits.rows]
     met = all(r[1].split(" of ")[0] == r[1].split(" of ")[1] for r in fits.rows)
     rows.append([f"every joint's fit, {' / '.join(r[0] for r in fits.rows)}, m = 100, defaults (≤ 20 s)",
-                 f"median {' / '.join(medians)} s; " + ", ".join(f"{r[0]} {r[1]} seeds ≤ 20 s" for r in fits.rows),
+                 f"median {' / '.join(medians)} s; "
+                 + ", ".join(f"{r[0]} {r[1]} seeds ≤ 20 s" for r in fits.rows),
                  "met" if met else "NOT met"])
     return (_markdown(["measure (target)", "measured", "status"], rows) + "\n\n"
             + _source(sections, ["control", "gp_control", "gp", "fit_time"], link))

@@ -69,6 +69,12 @@ def scale_thresholds(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) ->
     return np.where(need <= 0.0, 0.0, np.where(std > 0.0, kappa, np.inf))
 
 
+def _levels(n: int) -> tuple[int, int]:
+    """The lowest and highest count of n samples inside whose share is within the tolerance."""
+    tolerance = TOLERANCE_Z * math.sqrt(TARGET_COVERAGE * (1.0 - TARGET_COVERAGE) / max(n, 1))
+    return math.ceil((TARGET_COVERAGE - tolerance) * n), math.floor((TARGET_COVERAGE + tolerance) * n)
+
+
 def std_scale(thresholds: np.ndarray) -> np.ndarray:
     """κ per GP, (k,), from :func:`scale_thresholds`' (n, k): the factor nearest 1 whose
     coverage is within ``TOLERANCE_Z`` binomial standard errors, sqrt(p (1 − p) / n), of p =
@@ -82,13 +88,13 @@ def std_scale(thresholds: np.ndarray) -> np.ndarray:
     """
     t = np.sort(thresholds, axis=0)
     n = t.shape[0]
-    tolerance = TOLERANCE_Z * np.sqrt(TARGET_COVERAGE * (1.0 - TARGET_COVERAGE) / max(n, 1))
+    lowest, highest = _levels(n)
     out = np.ones(t.shape[1])
     for g in range(t.shape[1]):
         col = t[:, g]
         zeros, finite = int(np.sum(col == 0.0)), int(np.sum(np.isfinite(col)))
-        first = max(math.ceil((TARGET_COVERAGE - tolerance) * n), zeros)  # lowest level taken
-        last = min(math.floor((TARGET_COVERAGE + tolerance) * n), finite)  # highest
+        first = max(lowest, zeros)  # lowest level taken
+        last = min(highest, finite)  # highest
         if first > last:  # no κ reaches the tolerance: the attainable level nearest p
             first = last = zeros if zeros > last else finite
         low = col[first - 1] if first > 0 else 0.0
@@ -116,10 +122,13 @@ def scales(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> tuple[np.
     held-out errors; with a non-Gaussian noise, e.g. a quantised one, this happens even where
     σ_n is their RMS).
     """
-    kappa = std_scale(scale_thresholds(err, std, noise_var))
+    thresholds = scale_thresholds(err, std, noise_var)
+    kappa = std_scale(thresholds)
+    lowest, highest = _levels(len(err))
+    inside = np.sum(thresholds <= kappa, axis=0)
     noise_std = np.broadcast_to(np.sqrt(noise_var), err.shape)
     lam = std_scale(scale_thresholds(err, noise_std, np.square(kappa * std)))
-    return kappa, lam
+    return kappa, np.where((inside >= lowest) & (inside <= highest), 1.0, lam)
 
 
 def _own_basis_errors(part: GPResidual, data: ResidualData) -> tuple[np.ndarray, np.ndarray]:

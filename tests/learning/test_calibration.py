@@ -77,6 +77,11 @@ def test_a_noise_wider_than_the_errors_is_narrowed_and_one_that_fits_is_not():
     err = np.column_stack([uniform, gaussian])
     kappa, lam = scales(err, std, noise_var)
     assert lam[1] == 1.0 and kappa[1] == 1.0, (kappa, lam)
+    # a latent std of 1 where the errors' latent part has 0.1: κ narrows the band to the
+    # tolerance's edge, and λ stays exactly 1
+    wide = rng.normal(size=(n, 1)) * np.sqrt(0.1**2 + 0.001)
+    k3, l3 = scales(wide, np.ones((n, 1)), np.array([0.001]))
+    assert 0.05 < k3[0] < 0.2 and l3[0] == 1.0, (k3, l3)
     assert kappa[0] <= 1.0
     expected = TARGET_COVERAGE * np.sqrt(3.0) / 2.0
     assert lam[0] == pytest.approx(expected, abs=0.02), lam
