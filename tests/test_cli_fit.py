@@ -104,7 +104,9 @@ def test_fit_with_calibration_logs_scales_the_std_and_checks_each_log(flow, tmp_
     assert calibration["motions"] == 2 and calibration["logs"] == [str(p.resolve()) for p in held]
     assert len(calibration["scale"]) == 2 and all(k >= 0 for k in calibration["scale"])
     assert all(0.0 <= c <= 1.0 for c in calibration["coverage_2sigma"])
-    assert json.loads((model / "residual.json").read_text())["std_scale"] == calibration["scale"]
+    saved = json.loads((model / "residual.json").read_text())
+    assert saved["std_scale"] == calibration["scale"]
+    assert saved["noise_scale"] == calibration["noise_scale"] and min(saved["noise_scale"]) >= 0
     plain = json.loads((flow["model"] / "fit.json").read_text())
     assert fit["held_out_nmse"] == plain["held_out_nmse"] and fit["n_train"] == plain["n_train"]
 
