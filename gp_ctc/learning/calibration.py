@@ -104,14 +104,6 @@ def std_scale(thresholds: np.ndarray) -> np.ndarray:
     return out
 
 
-def _own_basis_errors(part: GPResidual, data: ResidualData) -> tuple[np.ndarray, np.ndarray]:
-    """The part's errors against the measured targets and its latent std as fitted (its
-    calibration reset), (n, nv)."""
-    part.calibrate_std(np.ones(part.nv))
-    mean, std = part.own_basis(data.q, data.dq, data.ddq)
-    return part.own_basis_targets(data) - mean, std
-
-
 def scales(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The latent std's factor κ and the noise std's λ per GP, each (k,), from errors ``err``
     and the fitted latent ``std`` (n, k) and noise variances (k,).
