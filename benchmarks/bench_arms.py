@@ -61,10 +61,12 @@ VARIANTS: dict[str, dict] = {
     "rb-mean": {"prior_mean": "rigid_body+friction"},
     "rb-mean-ff": {"prior_mean": "rigid_body+friction", "gp_query": "desired"},
     "gps-alone": {"prior_mean": "zero"},
+    "two-starts": {"em_starts": 2},
 }
 """Option sets, the same for every arm: ``default`` the library's defaults (since 2026-12-18 they
 include ``rb-mean``'s prior mean); ``gps-alone`` the GPs without a prior mean, the report's model
-and the default before."""
+and the default before; ``two-starts`` the any-arm default's EM starts before 2026-12-18's tenth
+session."""
 
 # ---------------------------------------------------------------------- shared training logs
 _original_datasets = _offline._datasets

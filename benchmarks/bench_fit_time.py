@@ -22,10 +22,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _results import State, machine_line, write_section  # noqa: E402
-from bench_arms import VARIANTS, run_one  # noqa: E402
+from bench_arms import run_one  # noqa: E402
 
 TARGET_SECONDS = 20.0
-PEERS = {"defaults": {}, "two EM starts": {"em_starts": 2}}
+PEERS = {"defaults": "default", "two EM starts": "two-starts"}
+"""Each peer's label (its key in the state file) and its ``bench_arms.VARIANTS`` entry."""
 
 
 def markdown(arms: list[str], seeds: int, state: State) -> str:
@@ -69,14 +70,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for arm in args.arms:
             for seed in range(args.seeds):
-                for peer, options in PEERS.items():
+                for peer, variant in PEERS.items():
                     key = f"{arm}/{seed}/{peer}"
                     if state.get(key) is not None:
                         continue
-                    VARIANTS[peer] = options
                     print(f"[bench_fit_time] {key}: running", file=sys.stderr, flush=True)
                     start = time.perf_counter()
-                    value = run_one(arm, seed, 100, peer, Path(tmp))
+                    value = run_one(arm, seed, 100, variant, Path(tmp))
                     value["seconds"] = time.perf_counter() - start
                     state.put(key, value)
     text = markdown(args.arms, args.seeds, state)

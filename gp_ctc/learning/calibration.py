@@ -37,7 +37,7 @@ import numpy as np
 
 from .combined import CombinedResidual
 from .dataset import ResidualData
-from .diagnostics import gp_parts, noise_variances
+from .diagnostics import gp_parts, inside_band, noise_variances
 from .residual import GPResidual
 
 __all__ = ["MAX_SCALE", "TARGET_COVERAGE", "TOLERANCE_Z", "calibrate", "scale_thresholds", "scales",
@@ -155,12 +155,12 @@ def calibrate(residual: GPResidual | CombinedResidual, data: ResidualData) -> di
         for motion in motions:
             this = data.motion == motion
             k, lam = scales(err[~this], std[~this], noise_var)
-            inside[this] = np.square(err[this]) <= 4.0 * (np.square(k * std[this]) + lam**2 * noise_var)
+            inside[this] = inside_band(err[this], k * std[this], lam**2 * noise_var)
         kappa, lam = scales(err, std, noise_var)
         part.calibrate_std(kappa, lam)
         kappas += kappa.tolist()
         lams += lam.tolist()
         covered += inside.mean(axis=0).tolist()
-        before += (np.square(err) <= 4.0 * (np.square(std) + noise_var)).mean(axis=0).tolist()
+        before += inside_band(err, std, noise_var).mean(axis=0).tolist()
     out.update(scale=kappas, noise_scale=lams, coverage_2sigma=covered, coverage_2sigma_before=before)
     return out

@@ -33,7 +33,8 @@ from .combined import CombinedResidual
 from .dataset import ResidualData
 from .residual import GPResidual
 
-__all__ = ["HARM_Z", "gp_parts", "held_out_log_check", "leave_out_unhelpful", "noise_variances"]
+__all__ = ["HARM_Z", "gp_parts", "held_out_log_check", "inside_band", "leave_out_unhelpful",
+           "noise_variances"]
 
 HARM_Z = 3.0
 """A GP whose mean moves the held-out logs' targets away with z above this is left out."""
@@ -51,19 +52,25 @@ def noise_variances(part: GPResidual) -> np.ndarray:
     return np.array([float(gp.params_["noise_var"]) for gp in part.gps]) * np.square(part.noise_scale)
 
 
+def inside_band(err: np.ndarray, std: np.ndarray, noise_var: np.ndarray) -> np.ndarray:
+    """Whether each error lies inside the predictive band ±2 sqrt(std² + noise_var), (n, k)
+    from errors and latent stds (n, k) and noise variances (k,) or (n, k)."""
+    return np.abs(err) <= 2.0 * np.sqrt(np.square(std) + noise_var)
+
+
 def _one_basis(residual: GPResidual, data: ResidualData) -> dict[str, list[float]]:
     targets = residual.own_basis_targets(data)
     mean, std = residual.own_basis(data.q, data.dq, data.ddq)
     noise_var = noise_variances(residual)
     err = targets - mean
-    band = 2.0 * np.sqrt(np.square(std) + noise_var)
     mse = np.mean(np.square(err), axis=0)
     nmse = mse / np.maximum(np.var(targets, axis=0), 1e-300)
     ratio = mse / np.maximum(np.mean(np.square(targets), axis=0), 1e-300)
     d = np.square(err) - np.square(targets)
     spread = np.std(d, axis=0) / np.sqrt(max(len(d), 1))
     z = np.where(spread > 0, np.mean(d, axis=0) / np.where(spread > 0, spread, 1.0), 0.0)
-    return {"nmse": nmse.tolist(), "coverage_2sigma": np.mean(np.abs(err) <= band, axis=0).tolist(),
+    covered = np.mean(inside_band(err, std, noise_var), axis=0)
+    return {"nmse": nmse.tolist(), "coverage_2sigma": covered.tolist(),
             "error_ratio": ratio.tolist(), "harm_z": z.tolist()}
 
 
