@@ -92,9 +92,10 @@ NOMINAL_SOURCE = ArmSource(
     NOMINAL_URDF,
     training_box=((-0.5, -2.0), (4 * np.pi + 0.5, 2.0)),
     reference_motion=((0.0, -np.pi / 2), (4 * np.pi, np.pi / 2)),
-    # q1 sweeps 4π: sin/cos inputs; 12 training motions at the Table 3 sweep speed; one EM start.
+    # q1 sweeps 4π: sin/cos inputs; 12 training motions at the Table 3 sweep speed; one EM
+    # start; three held-out motions (the figures of RESULTS.md *learning* and *sensing*).
     learning=LearningDefaults(feature="periodic", trajectories_per_joint=6, crossing_time=5.0,
-                              em_starts=1),
+                              em_starts=1, test_trajectories=3),
 )
 REAL_SOURCE = dataclasses.replace(NOMINAL_SOURCE, urdf=REAL_URDF)
 

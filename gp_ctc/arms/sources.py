@@ -48,17 +48,23 @@ class LearningDefaults:
         crossing_time: No joint of a random training motion moves faster on average than
             crossing its training-box range in this many seconds [s].
         em_starts: Offline fits: multi-start pilots that each run the full EM fit.
+        test_trajectories: Held-out random motions (the test nMSE, the held-out-log check
+            and the std calibration, which holds out one motion at a time). Six: with three,
+            a factor from two motions did not foresee the third on SO-101 joint 1
+            (docs/uncertainty.md).
     """
 
     feature: str = "auto"
     trajectories_per_joint: int = 8
     crossing_time: float = 2.5
     em_starts: int = 1
+    test_trajectories: int = 6
 
     def __post_init__(self) -> None:
-        if self.trajectories_per_joint < 1 or self.em_starts < 1 or not self.crossing_time > 0:
-            raise InputError(f"learning defaults need trajectories_per_joint >= 1, em_starts >= 1 "
-                             f"and crossing_time > 0 s, got {self}")
+        if (self.trajectories_per_joint < 1 or self.em_starts < 1 or self.test_trajectories < 1
+                or not self.crossing_time > 0):
+            raise InputError(f"learning defaults need trajectories_per_joint >= 1, em_starts >= 1, "
+                             f"test_trajectories >= 1 and crossing_time > 0 s, got {self}")
 
 
 @dataclass(frozen=True)

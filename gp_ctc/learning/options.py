@@ -55,7 +55,8 @@ class LearningOptions:
             [samples] (encoder sensing).
         relative_noise: Torque-measurement noise std of the training data, relative to each
             joint's RMS nominal torque (see ``dataset.DEFAULT_RELATIVE_NOISE``).
-        n_test_trajectories: Held-out random trajectories for the test nMSE.
+        n_test_trajectories: Held-out random trajectories (the test nMSE, the held-out-log
+            check and the std calibration). None: the arm's ``LearningDefaults.test_trajectories``.
         em_starts: Offline fits: how many of the best multi-start pilots each run the full EM
             fit, the highest final objective kept (``FitOptions(em_starts=...)``). None: the arm's
             ``LearningDefaults.em_starts``.
@@ -136,7 +137,7 @@ class LearningOptions:
     half_window: int = DEFAULT_HALF_WINDOW
     online_half_window: int = 15
     relative_noise: float = DEFAULT_RELATIVE_NOISE
-    n_test_trajectories: int = 3
+    n_test_trajectories: int | None = None
     objective: str = "dtc"
     prior_mean: str | None = None
     calibrate_std: bool = True
@@ -175,6 +176,9 @@ class LearningOptions:
         starts = arm.em_starts if self.em_starts is None else self.em_starts
         if starts < 1:
             raise InputError(f"em_starts must be >= 1, got {starts}")
+        n_test = arm.test_trajectories if self.n_test_trajectories is None else self.n_test_trajectories
+        if n_test < 1:
+            raise InputError(f"n_test_trajectories must be >= 1, got {n_test}")
         if self.residual_basis not in RESIDUAL_BASES:
             raise InputError(f"unknown residual_basis '{self.residual_basis}'; choose from "
                              f"{RESIDUAL_BASES}")
@@ -189,7 +193,8 @@ class LearningOptions:
             if getattr(self, name) < 2:
                 raise InputError(f"{name} must be >= 2 samples, got {getattr(self, name)}")
         return dataclasses.replace(self, feature=feature, n_trajectories=n_traj, training_data=data,
-                                   crossing_time=crossing, em_starts=starts, prior_mean=prior_mean)
+                                   crossing_time=crossing, em_starts=starts, prior_mean=prior_mean,
+                                   n_test_trajectories=n_test)
 
     @classmethod
     def from_config(cls, config: RunConfig) -> LearningOptions:

@@ -139,18 +139,23 @@ def test_source_box_must_be_ordered():
 
 def test_learning_defaults_depend_on_the_arm(tmp_path):
     """2R: 12 trajectories at the Table 3 sweep speed; larger arms: 8 per joint, twice as fast;
-    one EM start on both (two on the larger arms before 2026-12-18); an option overrides it."""
+    one EM start on both (two on the larger arms before 2026-12-18); three held-out motions on
+    the 2R, six on the larger arms (three before 2026-12-18); an option overrides each."""
     from gp_ctc.learning.options import LearningOptions
 
     two = LearningOptions().resolved(load_arm_pair())
     ur5 = LearningOptions().resolved(load_arm_pair("ur5", work_dir=tmp_path))
-    assert (two.n_trajectories, two.crossing_time, two.em_starts) == (12, 5.0, 1)
-    assert (ur5.n_trajectories, ur5.crossing_time, ur5.em_starts) == (48, 2.5, 1)
-    assert LearningOptions(em_starts=2).resolved(load_arm_pair("ur5", work_dir=tmp_path)).em_starts == 2
+    assert (two.n_trajectories, two.crossing_time, two.em_starts, two.n_test_trajectories) == (12, 5.0, 1, 3)
+    assert (ur5.n_trajectories, ur5.crossing_time, ur5.em_starts, ur5.n_test_trajectories) == (48, 2.5, 1, 6)
+    ur5_pair = load_arm_pair("ur5", work_dir=tmp_path)
+    asked = LearningOptions(em_starts=2, n_test_trajectories=2).resolved(ur5_pair)
+    assert (asked.em_starts, asked.n_test_trajectories) == (2, 2)
     with pytest.raises(ValueError, match="crossing_time"):
         LearningOptions(crossing_time=0.0).resolved(load_arm_pair())
     with pytest.raises(ValueError, match="em_starts must be >= 1"):
         LearningOptions(em_starts=0).resolved(load_arm_pair())
+    with pytest.raises(ValueError, match="n_test_trajectories must be >= 1"):
+        LearningOptions(n_test_trajectories=0).resolved(load_arm_pair())
 
 
 def test_gp_scenario_on_ur5_uses_nv_gps(tmp_path):
