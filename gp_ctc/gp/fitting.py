@@ -18,6 +18,7 @@ __all__ = [
     "PILOT_ITERS",
     "PILOT_MAX_ACTIVE",
     "PILOT_POINTS",
+    "SCREEN_MIN_ACTIVE",
     "FitResult",
     "em_fit",
     "fit_active_set",
@@ -34,6 +35,14 @@ PILOT_ITERS = 15
 PILOT_MAX_ACTIVE = 100
 """Multi-start: largest random active set a pilot uses (m above it is capped: a pilot only
 ranks the starts, and its cost grows as m²)."""
+SCREEN_MIN_ACTIVE = 50
+"""EM screening (``FitOptions.em_screen``) applies from this many active points on. With fewer,
+the optimum hyperparameters move with the set, and a selection that lowers the objective at the
+old ones is often lifted above the best by its optimisation: on the 2R at m = 10 (seed 0), the
+new sets lowered it by 145–11,089 and their optimisations ended 25–1,270 above the best in three
+of five rounds; screened, one joint's fit stopped early and tracked 7× worse than the nominal
+model (docs/gp-notes.md). At m = 50 the same runs were the same with or without it, and the
+rounds it saves are cheap below it (their cost grows as m²)."""
 
 
 class FitResult(NamedTuple):
@@ -143,8 +152,9 @@ def em_fit(
     optimised once (selecting again would not depend on the hyperparameters). Rounds stop after
     ``options.max_em_rounds``, when the objective improves by less than
     ``options.em_tol * max(1, |F|)`` (a round that does not improve is discarded), or, with
-    ``options.em_screen``, when a new selection does not raise the objective at the current
-    hyperparameters (before optimising them).
+    ``options.em_screen`` and at least :data:`SCREEN_MIN_ACTIVE` active points, when a new
+    selection does not raise the objective at the current hyperparameters (before optimising
+    them).
 
     Args:
         X: Inputs, shape (n, d).
@@ -169,9 +179,10 @@ def em_fit(
                                          bounds)
     if selection == "random" or m == len(X):
         return idx, params
+    screen = options.em_screen and len(idx) >= SCREEN_MIN_ACTIVE
     for _ in range(options.max_em_rounds - 1):
         new_idx = select_active(X, y, m, params, selection, rng)
-        if options.em_screen and objective_value(Xo, yo, X[new_idx], params, objective) <= best:
+        if screen and objective_value(Xo, yo, X[new_idx], params, objective) <= best:
             break  # the selection step did not ascend
         new_params, val = hyper.optimize_params(Xo, yo, X[new_idx], params, objective,
                                                 options.maxiter, bounds)

@@ -61,7 +61,10 @@ class FitOptions:
         em_screen: Before a round's optimisation, evaluate the objective once at its new active
             set with the current hyperparameters, and stop EM if the selection did not raise
             it (the alternation has stopped ascending; such rounds' optimisations were nearly
-            always discarded). False optimises every round's set.
+            always discarded on the arms at m = 100). Only from
+            :data:`~gp_ctc.gp.fitting.SCREEN_MIN_ACTIVE` (50) active points on: with fewer, such
+            rounds' optimisations often lifted the objective above the best. False optimises
+            every round's set.
         maxiter: L-BFGS-B iterations per hyperparameter optimisation (EM rounds and online
             re-optimisation).
         max_opt_points: Optimise hyperparameters on a random subset of at most this many

@@ -134,13 +134,17 @@ def test_a_pilot_uses_at_most_pilot_max_active_random_points(monkeypatch):
     assert set(sizes) == {150}
 
 
-@pytest.mark.parametrize("screen", [True, False])
-def test_a_selection_that_lowers_the_objective_ends_em_before_its_optimisation(screen, monkeypatch):
+@pytest.mark.parametrize(("screen", "min_active"), [(True, 12), (False, 12), (True, 13)])
+def test_a_selection_that_lowers_the_objective_ends_em_before_its_optimisation(screen, min_active,
+                                                                               monkeypatch):
     """Round 2's selection (forced here to the m points nearest one corner) lowers the objective
     at round 1's hyperparameters: with em_screen the fit stops there, after one optimisation,
-    and keeps round 1's set; without it that round is optimised too (and, not better, ends EM)."""
+    and keeps round 1's set; without it, or with fewer active points than
+    SCREEN_MIN_ACTIVE, that round is optimised too (and, not better, ends EM)."""
     X, y = smooth_data(300, 2, 5)
     m, rng = 12, np.random.default_rng(0)
+    monkeypatch.setattr(fitting, "SCREEN_MIN_ACTIVE", min_active)
+    screened = screen and m >= min_active
     corner = np.argsort(np.linalg.norm(X - X.min(axis=0), axis=1))[:m]
     greedy = fitting.select_active
     calls = {"select": 0, "optimize": 0}
@@ -164,8 +168,8 @@ def test_a_selection_that_lowers_the_objective_ends_em_before_its_optimisation(s
     first = greedy(X, y, m, start, "max_error", np.random.default_rng(0))
     first_params, best = optimize(X, y, X[first], start, "vfe", 30, hyper.log_bounds(X, y))
     assert objective_value(X, y, X[corner], first_params, "vfe") < best  # the premise
-    assert calls["optimize"] == (1 if screen else 2)  # unscreened: optimised, not better, stop
-    if screen:
+    assert calls["optimize"] == (1 if screened else 2)  # unscreened: optimised, not better, stop
+    if screened:
         np.testing.assert_array_equal(idx, first)
         np.testing.assert_allclose(params["lengthscales"], first_params["lengthscales"], rtol=1e-12)
 
