@@ -242,8 +242,9 @@ Every run: `gp-ctc run {SCENARIO} --robot ARM --seed S --active-points {args.m}`
 defaults (encoder sensing, {plant}, training data from logs of the nominal controller; each
 seed a different real arm) and the variant's options, the same for every arm. `rb-mean`'s prior
 mean is the library's default since 2026-12-18 (`gps-alone`: the default before); `rb-mean`'s runs
-fit with one EM start, the default since 2026-12-18's tenth session (`gps-alone`'s, older, with
-two). Improvement = the
+fit with one EM start, the default since 2026-12-18's tenth session, and hold out six motions,
+the arms' default since its eleventh (`gps-alone`'s, older, two EM starts and three held-out
+motions). Improvement = the
 nominal model's RMS error / the RMS error with the GPs, per joint; bold below 3×. Coverage: the
 fraction of held-out true residuals (the simulator's, at exact states) inside the GPs' latent ±2σ,
 as the run applies it (calibrated, for runs recorded since 2026-12-18's calibration).
