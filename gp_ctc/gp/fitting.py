@@ -28,13 +28,15 @@ __all__ = [
     "select_active",
 ]
 
-PILOT_POINTS = 2000
-"""Multi-start: size of the random subset each start's pilot optimisation runs on."""
+PILOT_POINTS = 1000
+"""Multi-start: size of the random subset each start's pilot optimisation runs on (2000 until
+2026-12-18: with 50 active inputs, 1000 points halve the pilots' cost and on the UR5 and Panda
+fits the starts they pick end as high; docs/gp-notes.md, round 12)."""
 PILOT_ITERS = 15
 """Multi-start: L-BFGS-B iterations of each start's pilot optimisation."""
-PILOT_MAX_ACTIVE = 100
+PILOT_MAX_ACTIVE = 50
 """Multi-start: largest random active set a pilot uses (m above it is capped: a pilot only
-ranks the starts, and its cost grows as m²)."""
+ranks the starts, and its cost grows as m²; 100 until 2026-12-18)."""
 SCREEN_MIN_ACTIVE = 50
 """EM screening (``FitOptions.em_screen``) applies from this many active points on. With fewer,
 the optimum hyperparameters move with the set, and a selection that lowers the objective at the

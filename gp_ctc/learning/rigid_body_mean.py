@@ -21,7 +21,7 @@ from ..arms.robot import RobotModel
 from ..errors import InputError, NumericalError
 from .dataset import ResidualData
 
-__all__ = ["COULOMB_SMOOTHING", "PRIOR_MEANS", "RigidBodyMean", "prior_mean_named"]
+__all__ = ["BATCH", "COULOMB_SMOOTHING", "PRIOR_MEANS", "RigidBodyMean", "prior_mean_named"]
 
 PRIOR_MEANS = ("zero", "rigid_body", "rigid_body+friction")
 """Names of the offline fits' prior means: none (the GPs alone), the rigid-body regressor, and
@@ -29,6 +29,9 @@ the regressor with per-joint viscous and Coulomb friction columns."""
 
 COULOMB_SMOOTHING = 0.01
 """ε of the Coulomb column tanh(q̇ / ε) [rad/s]: sign(q̇) away from rest, smooth through it."""
+BATCH = 1024
+"""States whose regressors are held at once by the batch methods (fit, predict): 1024 × 7 × 84
+doubles are 4.8 MB on the Panda."""
 
 
 class RigidBodyMean:
@@ -61,15 +64,44 @@ class RigidBodyMean:
         self.delta = np.zeros(self.n_params)
         # Σ = F Fᵀ, F (n_params, identifiable directions); zero columns before a fit
         self.std_factor = np.zeros((self.n_params, 0))
+        nv, bodies = model.nv, 10 * (model.model.njoints - 1)
+        # (row, column) of the friction parameters: viscous q̇_j, then Coulomb tanh(q̇_j / ε)
+        self._viscous = (np.arange(nv), bodies + np.arange(nv))
+        self._coulomb = (np.arange(nv), bodies + nv + np.arange(nv))
 
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-        """Y at one state [SI units of τ per parameter], a fresh array of shape (nv, 10 · bodies)."""
+        """Y at one state [SI units of τ per parameter], a fresh array of shape (nv, n_params)."""
         m = self.model
         Y = pin.computeJointTorqueRegressor(m.model, m.data, q, dq, ddq)
         if not self.friction:
             return Y
+        out = np.zeros((m.nv, self.n_params))
+        out[:, :Y.shape[1]] = Y
         dq = np.asarray(dq, dtype=np.float64)
-        return np.hstack([Y, np.diag(dq), np.diag(np.tanh(dq / COULOMB_SMOOTHING))])
+        out[self._viscous] = dq
+        out[self._coulomb] = np.tanh(dq / COULOMB_SMOOTHING)
+        return out
+
+    def regressors(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Y at a batch of states (n, nv) each, shape (n, nv, n_params): one Pinocchio call per
+        state, the friction columns filled for all of them at once."""
+        m, n = self.model, np.shape(q)[0]
+        out = np.zeros((n, m.nv, self.n_params))
+        bodies = 10 * (m.model.njoints - 1)
+        for k, s in enumerate(zip(q, dq, ddq, strict=True)):
+            out[k, :, :bodies] = pin.computeJointTorqueRegressor(m.model, m.data, *s)
+        if self.friction:
+            dq = np.asarray(dq, dtype=np.float64)
+            out[:, self._viscous[0], self._viscous[1]] = dq
+            out[:, self._coulomb[0], self._coulomb[1]] = np.tanh(dq / COULOMB_SMOOTHING)
+        return out
+
+    def _batches(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
+        """(slice, regressors of those states) over a batch of states, :data:`BATCH` at a time."""
+        n = np.shape(q)[0]
+        for start in range(0, n, BATCH):
+            sl = slice(start, min(n, start + BATCH))
+            yield sl, self.regressors(q[sl], dq[sl], ddq[sl])
 
     def fit(self, data: ResidualData) -> RigidBodyMean:
         """Δπ minimising Σ_i ‖(y_i − Y_i Δπ) / σ‖², σ the data's per-joint noise std.
@@ -85,13 +117,11 @@ class RigidBodyMean:
         w2 = 1.0 / np.maximum(sigma, 1e-6 * top) ** 2 if top > 0 else np.ones(nv)
         normal = np.zeros((self.n_params, self.n_params))
         rhs = np.zeros(self.n_params)
-        yy = 0.0
-        for q, dq, ddq, y in zip(data.q, data.dq, data.ddq, data.y, strict=True):
-            Y = self.regressor(q, dq, ddq)
-            wy = w2[:, None] * Y
-            normal += wy.T @ Y
-            rhs += wy.T @ y
-            yy += float(y @ (w2 * y))
+        for sl, Y in self._batches(data.q, data.dq, data.ddq):
+            wY = (w2[:, None] * Y).reshape(-1, self.n_params)  # W Y_i stacked, (batch nv, P)
+            normal += wY.T @ Y.reshape(-1, self.n_params)
+            rhs += wY.T @ data.y[sl].ravel()
+        yy = float(np.sum(w2 * np.square(data.y)))
         scale = np.sqrt(np.diag(normal))
         scale[scale == 0.0] = 1.0
         vals, vecs = np.linalg.eigh(normal / np.outer(scale, scale))
@@ -121,8 +151,9 @@ class RigidBodyMean:
         """:meth:`predict_one_var` for a batch of states (n, nv); each result (n, nv)."""
         n = np.shape(q)[0]
         mean, var = np.empty((n, self.model.nv)), np.empty((n, self.model.nv))
-        for k, s in enumerate(zip(q, dq, ddq, strict=True)):
-            mean[k], var[k] = self.predict_one_var(*s)
+        for sl, Y in self._batches(q, dq, ddq):
+            mean[sl] = Y @ self.delta
+            var[sl] = np.square(Y @ self.std_factor).sum(axis=2)
         return mean, var
 
     def add_one(self, mean: np.ndarray, std: np.ndarray, q: np.ndarray, dq: np.ndarray,
@@ -142,8 +173,10 @@ class RigidBodyMean:
 
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
-        return np.array([self.predict_one(*s) for s in zip(q, dq, ddq, strict=True)]).reshape(
-            np.shape(q)[0], self.model.nv)
+        mean = np.empty((np.shape(q)[0], self.model.nv))
+        for sl, Y in self._batches(q, dq, ddq):
+            mean[sl] = Y @ self.delta
+        return mean
 
     def to_dict(self) -> dict:
         """JSON-serialisable state (the model itself is not stored)."""

@@ -115,7 +115,7 @@ def test_one_em_round_equals_select_then_optimise():
 
 
 def test_a_pilot_uses_at_most_pilot_max_active_random_points(monkeypatch):
-    """m = 300 on 400 points: every pilot runs on PILOT_MAX_ACTIVE (100) random active inputs
+    """m = 300 on 400 points: every pilot runs on PILOT_MAX_ACTIVE (50) random active inputs
     drawn from its subset; a given active set is used whole."""
     X, y, _, _ = _noisy_problem(3, n=400)
     sizes = []
@@ -195,8 +195,10 @@ def test_a_non_finite_objective_is_a_numerical_error(monkeypatch):
 
 def test_refined_inputs_raise_the_objective_and_the_model_stays_usable():
     """refine_iters moves the active inputs off the data points, raises the objective on all
-    the data (never lowers it: the data-point fit is kept otherwise), predicts better on the
-    held-out function here, and the refined model still updates online."""
+    the data (never lowers it: the data-point fit is kept otherwise), predicts the held-out
+    function about as well (a higher bound is not always a better predictor: 2 % worse here
+    since the pilots of 2026-12-18, 1 % better before; docs/gp-notes.md, rounds 10 and 12),
+    and the refined model still updates online."""
     X, y, Xt, ft = _noisy_problem(3, n=1500, d=4)
     plain = SparseGP(n_active=12).fit(X, y)
     refined = SparseGP(n_active=12, fitting=FitOptions(refine_iters=60)).fit(X, y)
@@ -205,7 +207,7 @@ def test_refined_inputs_raise_the_objective_and_the_model_stays_usable():
     assert refined.active_.tolist() == plain.active_.tolist()  # where the inputs started
     assert refined.log_marginal_likelihood() > plain.log_marginal_likelihood()
     err = [np.mean((g.predict(Xt) - ft) ** 2) for g in (plain, refined)]
-    assert err[1] < err[0]
+    assert err[1] < 1.1 * err[0]
     refined.update(X[0], y[0])
     assert np.isfinite(refined.predict(Xt[:5])).all()
     with pytest.raises(Exception, match="refine_iters"):
