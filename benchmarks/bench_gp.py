@@ -147,8 +147,9 @@ def plot_scaling(rows: list[dict], path: Path) -> None:
     for m in (50, 200):
         pts = sorted((r["n"], r["fit_s"]) for r in rows if r["m"] == m)
         a.loglog(*zip(*pts, strict=True), "o-", label=f"m = {m}")
-    a.axvline(20000, color="grey", ls="--", lw=1)
-    a.text(21000, a.get_ylim()[0] * 1.3, "hyperparameters on a\n20,000-point subset ->",
+    subset = FitOptions().max_opt_points
+    a.axvline(subset, color="grey", ls="--", lw=1)
+    a.text(subset * 1.05, a.get_ylim()[0] * 1.3, f"hyperparameters on a\n{subset:,}-point subset ->",
            fontsize=8, color="grey")
     a.set(xlabel="n (training points)", ylabel="fit time [s]", title="SparseGP fit vs n")
     a.grid(True, which="both", alpha=0.3)
@@ -270,8 +271,9 @@ def report(acc: dict, lat: dict, rows: list[dict], default_threads: dict, load: 
         "",
         *_target_lines(lat, fit, default_threads["full100k_s"]),
         "",
-        "Hyperparameters of fits with n > 20,000 are optimised on a random subset of 20,000 "
-        "points (`max_opt_points`); selection always uses all n points.",
+        f"Hyperparameters of fits with n > {FitOptions().max_opt_points:,} are optimised on a "
+        f"random subset of {FitOptions().max_opt_points:,} points (`max_opt_points`); selection "
+        "always uses all n points.",
     ]
     return "\n".join(lines)
 
