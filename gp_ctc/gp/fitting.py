@@ -28,10 +28,10 @@ __all__ = [
     "select_active",
 ]
 
-PILOT_POINTS = 1000
-"""Multi-start: size of the random subset each start's pilot optimisation runs on (2000 until
-2026-12-18: with 50 active inputs, 1000 points halve the pilots' cost and on the UR5 and Panda
-fits the starts they pick end as high; docs/gp-notes.md, round 12)."""
+PILOT_POINTS = 2000
+"""Multi-start: size of the random subset each start's pilot optimisation runs on (1000 halved
+the pilots' cost on the arms but moved the 2R's m = 50 fits, worst joint 57.5 → 48.3×;
+docs/gp-notes.md, round 12)."""
 PILOT_ITERS = 15
 """Multi-start: L-BFGS-B iterations of each start's pilot optimisation."""
 PILOT_MAX_ACTIVE = 50

@@ -117,11 +117,15 @@ class RigidBodyMean:
         w2 = 1.0 / np.maximum(sigma, 1e-6 * top) ** 2 if top > 0 else np.ones(nv)
         normal = np.zeros((self.n_params, self.n_params))
         rhs = np.zeros(self.n_params)
-        for sl, Y in self._batches(data.q, data.dq, data.ddq):
-            wY = (w2[:, None] * Y).reshape(-1, self.n_params)  # W Y_i stacked, (batch nv, P)
-            normal += wY.T @ Y.reshape(-1, self.n_params)
-            rhs += wY.T @ data.y[sl].ravel()
-        yy = float(np.sum(w2 * np.square(data.y)))
+        yy = 0.0
+        # state by state, in the order of the sums before the batched regressors (2026-12-18):
+        # the fits downstream move with the last bits of Δπ, so Δπ is kept bit for bit
+        for sl, Ys in self._batches(data.q, data.dq, data.ddq):
+            for Y, y in zip(Ys, data.y[sl], strict=True):
+                wy = w2[:, None] * Y
+                normal += wy.T @ Y
+                rhs += wy.T @ y
+                yy += float(y @ (w2 * y))
         scale = np.sqrt(np.diag(normal))
         scale[scale == 0.0] = 1.0
         vals, vecs = np.linalg.eigh(normal / np.outer(scale, scale))
@@ -151,9 +155,10 @@ class RigidBodyMean:
         """:meth:`predict_one_var` for a batch of states (n, nv); each result (n, nv)."""
         n = np.shape(q)[0]
         mean, var = np.empty((n, self.model.nv)), np.empty((n, self.model.nv))
-        for sl, Y in self._batches(q, dq, ddq):
-            mean[sl] = Y @ self.delta
-            var[sl] = np.square(Y @ self.std_factor).sum(axis=2)
+        for sl, Ys in self._batches(q, dq, ddq):
+            for k, Y in enumerate(Ys, start=sl.start):  # as predict_one_var, bit for bit
+                mean[k] = Y @ self.delta
+                var[k] = np.square(Y @ self.std_factor).sum(axis=1)
         return mean, var
 
     def add_one(self, mean: np.ndarray, std: np.ndarray, q: np.ndarray, dq: np.ndarray,
@@ -174,8 +179,9 @@ class RigidBodyMean:
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
         mean = np.empty((np.shape(q)[0], self.model.nv))
-        for sl, Y in self._batches(q, dq, ddq):
-            mean[sl] = Y @ self.delta
+        for sl, Ys in self._batches(q, dq, ddq):
+            for k, Y in enumerate(Ys, start=sl.start):  # as predict_one, bit for bit
+                mean[k] = Y @ self.delta
         return mean
 
     def to_dict(self) -> dict:

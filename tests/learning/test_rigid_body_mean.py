@@ -142,6 +142,31 @@ def test_fit_is_the_noise_weighted_least_squares_solution(ur5_pair):
     assert not np.allclose(fitted, Y @ plain, rtol=1e-3, atol=0)
 
 
+@pytest.mark.parametrize("friction", [False, True])
+def test_batches_equal_the_one_state_path_across_batch_edges(ur5_pair, monkeypatch, friction):
+    """``regressors`` stacks ``regressor`` state by state, and the batched fit, predict and
+    predict_var equal the one-state sums (batches of 7 states: the data cross several edges)."""
+    import gp_ctc.learning.rigid_body_mean as rbm
+
+    monkeypatch.setattr(rbm, "BATCH", 7)
+    data = _data(ur5_pair, 4, count=1, noise=0.01)
+    mean = RigidBodyMean(ur5_pair.nominal, friction=friction)
+    Ys = np.stack([mean.regressor(*s) for s in zip(data.q, data.dq, data.ddq, strict=True)])
+    np.testing.assert_array_equal(mean.regressors(data.q, data.dq, data.ddq), Ys)
+    mean.fit(data)
+    w2 = 1.0 / data.noise_std**2
+    normal = np.einsum("nvp,v,nvq->pq", Ys, w2, Ys)
+    rhs = np.einsum("nvp,v,nv->p", Ys, w2, data.y)
+    assert np.allclose(normal @ mean.delta, rhs, rtol=1e-8, atol=1e-8 * np.abs(rhs).max())
+    pred = mean.predict(data.q, data.dq, data.ddq)
+    one = np.array([mean.predict_one_var(*s) for s in zip(data.q, data.dq, data.ddq, strict=True)])
+    batch = mean.predict_var(data.q, data.dq, data.ddq)
+    np.testing.assert_allclose(pred, one[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(batch[0], one[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(batch[1], one[:, 1], rtol=1e-10, atol=1e-16)
+    assert mean.predict(data.q[:0], data.dq[:0], data.ddq[:0]).shape == (0, ur5_pair.nominal.nv)
+
+
 def test_prior_mean_corrects_before_any_gp_data_and_checks_the_arm(ur5_pair, nominal_2r):
     """A fitted mean under a residual that has seen no data yet gives the mean's correction
     with the mean's own std; a mean saved for 6 joints does not load onto the 2R."""
