@@ -29,14 +29,12 @@ __all__ = [
 ]
 
 PILOT_POINTS = 2000
-"""Multi-start: size of the random subset each start's pilot optimisation runs on (1000 halved
-the pilots' cost on the arms but moved the 2R's m = 50 fits, worst joint 57.5 → 48.3×;
-docs/gp-notes.md, round 12)."""
+"""Multi-start: size of the random subset each start's pilot optimisation runs on."""
 PILOT_ITERS = 15
 """Multi-start: L-BFGS-B iterations of each start's pilot optimisation."""
-PILOT_MAX_ACTIVE = 50
+PILOT_MAX_ACTIVE = 100
 """Multi-start: largest random active set a pilot uses (m above it is capped: a pilot only
-ranks the starts, and its cost grows as m²; 100 until 2026-12-18)."""
+ranks the starts, and its cost grows as m²)."""
 SCREEN_MIN_ACTIVE = 50
 """EM screening (``FitOptions.em_screen``) applies from this many active points on. With fewer,
 the optimum hyperparameters move with the set, and a selection that lowers the objective at the

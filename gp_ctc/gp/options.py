@@ -68,9 +68,7 @@ class FitOptions:
         maxiter: L-BFGS-B iterations per hyperparameter optimisation (EM rounds and online
             re-optimisation).
         max_opt_points: Optimise hyperparameters on a random subset of at most this many
-            points (selection always uses all); None = all points. 8000 (20,000 until
-            2026-12-18): the arms' fits (about 20,000 samples) end as high on all the data
-            at less than half the cost (docs/gp-notes.md, round 12).
+            points (selection always uses all); None = all points.
         refine_iters: After EM, move the active inputs continuously, jointly with the
             hyperparameters, along the objective's gradient (as SGPR does with its inducing
             inputs) for at most this many L-BFGS-B iterations, on the optimisation subset; the
@@ -84,7 +82,7 @@ class FitOptions:
     em_tol: float = 1e-4
     em_screen: bool = True
     maxiter: int = 100
-    max_opt_points: int | None = 8000
+    max_opt_points: int | None = 20000
     refine_iters: int = 0
 
     def __post_init__(self) -> None:

@@ -115,7 +115,7 @@ def test_one_em_round_equals_select_then_optimise():
 
 
 def test_a_pilot_uses_at_most_pilot_max_active_random_points(monkeypatch):
-    """m = 300 on 400 points: every pilot runs on PILOT_MAX_ACTIVE (50) random active inputs
+    """m = 300 on 400 points: every pilot runs on PILOT_MAX_ACTIVE (100) random active inputs
     drawn from its subset; a given active set is used whole."""
     X, y, _, _ = _noisy_problem(3, n=400)
     sizes = []
