@@ -59,15 +59,16 @@ class RigidBodyMean:
         self.model = model
         self.rcond = float(rcond)
         self.friction = bool(friction)
-        self.n_params = 10 * (model.model.njoints - 1) + (2 * model.nv if self.friction else 0)
+        self._bodies = 10 * (model.model.njoints - 1)  # the inertial parameters' columns
+        self.n_params = self._bodies + (2 * model.nv if self.friction else 0)
         # Δπ: 10 per moving body in Pinocchio's order, then (friction) nv viscous, nv Coulomb
         self.delta = np.zeros(self.n_params)
         # Σ = F Fᵀ, F (n_params, identifiable directions); zero columns before a fit
         self.std_factor = np.zeros((self.n_params, 0))
-        nv, bodies = model.nv, 10 * (model.model.njoints - 1)
         # (row, column) of the friction parameters: viscous q̇_j, then Coulomb tanh(q̇_j / ε)
-        self._viscous = (np.arange(nv), bodies + np.arange(nv))
-        self._coulomb = (np.arange(nv), bodies + nv + np.arange(nv))
+        joints = np.arange(model.nv)
+        self._viscous = (joints, self._bodies + joints)
+        self._coulomb = (joints, self._bodies + model.nv + joints)
 
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Y at one state [SI units of τ per parameter], a fresh array of shape (nv, n_params)."""
@@ -87,21 +88,19 @@ class RigidBodyMean:
         state, the friction columns filled for all of them at once."""
         m, n = self.model, np.shape(q)[0]
         out = np.zeros((n, m.nv, self.n_params))
-        bodies = 10 * (m.model.njoints - 1)
         for k, s in enumerate(zip(q, dq, ddq, strict=True)):
-            out[k, :, :bodies] = pin.computeJointTorqueRegressor(m.model, m.data, *s)
+            out[k, :, :self._bodies] = pin.computeJointTorqueRegressor(m.model, m.data, *s)
         if self.friction:
             dq = np.asarray(dq, dtype=np.float64)
             out[:, self._viscous[0], self._viscous[1]] = dq
             out[:, self._coulomb[0], self._coulomb[1]] = np.tanh(dq / COULOMB_SMOOTHING)
         return out
 
-    def _batches(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
-        """(slice, regressors of those states) over a batch of states, :data:`BATCH` at a time."""
-        n = np.shape(q)[0]
-        for start in range(0, n, BATCH):
-            sl = slice(start, min(n, start + BATCH))
-            yield sl, self.regressors(q[sl], dq[sl], ddq[sl])
+    def _each_regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray):
+        """(index, Y) for each of a batch of states, the regressors built :data:`BATCH` at a time."""
+        for start in range(0, np.shape(q)[0], BATCH):
+            sl = slice(start, start + BATCH)
+            yield from enumerate(self.regressors(q[sl], dq[sl], ddq[sl]), start=start)
 
     def fit(self, data: ResidualData) -> RigidBodyMean:
         """Δπ minimising Σ_i ‖(y_i − Y_i Δπ) / σ‖², σ the data's per-joint noise std.
@@ -120,12 +119,12 @@ class RigidBodyMean:
         yy = 0.0
         # state by state, in the order of the sums before the batched regressors (2026-12-18):
         # the fits downstream move with the last bits of Δπ, so Δπ is kept bit for bit
-        for sl, Ys in self._batches(data.q, data.dq, data.ddq):
-            for Y, y in zip(Ys, data.y[sl], strict=True):
-                wy = w2[:, None] * Y
-                normal += wy.T @ Y
-                rhs += wy.T @ y
-                yy += float(y @ (w2 * y))
+        for k, Y in self._each_regressor(data.q, data.dq, data.ddq):
+            y = data.y[k]
+            wy = w2[:, None] * Y
+            normal += wy.T @ Y
+            rhs += wy.T @ y
+            yy += float(y @ (w2 * y))
         scale = np.sqrt(np.diag(normal))
         scale[scale == 0.0] = 1.0
         vals, vecs = np.linalg.eigh(normal / np.outer(scale, scale))
@@ -155,10 +154,9 @@ class RigidBodyMean:
         """:meth:`predict_one_var` for a batch of states (n, nv); each result (n, nv)."""
         n = np.shape(q)[0]
         mean, var = np.empty((n, self.model.nv)), np.empty((n, self.model.nv))
-        for sl, Ys in self._batches(q, dq, ddq):
-            for k, Y in enumerate(Ys, start=sl.start):  # as predict_one_var, bit for bit
-                mean[k] = Y @ self.delta
-                var[k] = np.square(Y @ self.std_factor).sum(axis=1)
+        for k, Y in self._each_regressor(q, dq, ddq):  # as predict_one_var, bit for bit
+            mean[k] = Y @ self.delta
+            var[k] = np.square(Y @ self.std_factor).sum(axis=1)
         return mean, var
 
     def add_one(self, mean: np.ndarray, std: np.ndarray, q: np.ndarray, dq: np.ndarray,
@@ -179,9 +177,8 @@ class RigidBodyMean:
     def predict(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Δu for a batch of states (n, nv) [N m], shape (n, nv)."""
         mean = np.empty((np.shape(q)[0], self.model.nv))
-        for sl, Ys in self._batches(q, dq, ddq):
-            for k, Y in enumerate(Ys, start=sl.start):  # as predict_one, bit for bit
-                mean[k] = Y @ self.delta
+        for k, Y in self._each_regressor(q, dq, ddq):  # as predict_one, bit for bit
+            mean[k] = Y @ self.delta
         return mean
 
     def to_dict(self) -> dict:
