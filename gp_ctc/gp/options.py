@@ -82,7 +82,7 @@ class FitOptions:
     em_tol: float = 1e-4
     em_screen: bool = True
     maxiter: int = 100
-    max_opt_points: int | None = 20000
+    max_opt_points: int | None = 8000
     refine_iters: int = 0
 
     def __post_init__(self) -> None:
