@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from ..errors import InputError
 from ._checks import check_point, check_X
-from ._threads import blas_limit, core_share
+from ._threads import core_share
 from .means import MeanStack
 from .predictor import PointPredictor
+from .side_by_side import SIDE_BY_SIDE, fit_side_by_side
 from .sparse import SparseGP
 
 __all__ = ["MultiOutputSparseGP"]
@@ -76,39 +76,39 @@ class MultiOutputSparseGP:
             raise InputError(f"y has shape {Y.shape}, expected ({n}, p)")
         return Y
 
-    def fit(self, X, Y, active=None, workers: int | None = None) -> MultiOutputSparseGP:
+    def fit(self, X, Y, active=None, workers: int | None = None,
+            how: str | None = None) -> MultiOutputSparseGP:
         """Fit one model per output; ``active`` (optional) is shared by every output.
 
-        The outputs are independent, so they are fitted side by side in ``workers`` threads
-        (the fits spend their time in BLAS and NumPy kernels, which release the GIL; measured
-        against processes in docs/gp-notes.md, round 7). Each model keeps its own seed, so the
-        fits equal the one-by-one ones whatever the order.
+        The outputs are independent, so they are fitted side by side, ``workers`` at a time,
+        in forked processes or in threads (:func:`~gp_ctc.gp.side_by_side.fit_side_by_side`).
+        Each model keeps its own seed, so the fits equal the one-by-one ones to the last bit
+        whatever the order.
 
         Args:
             X: Inputs, shape (n, d).
             Y: Targets, shape (n, p) (or (n,) for p = 1).
             active: Optional active indices into X, shape (m,).
-            workers: Threads; None: one per core (or the :func:`~gp_ctc.gp.fit_threads` in
-                force), at most p. One thread when a model may use several BLAS threads itself
-                (``blas_threads`` other than 1).
+            workers: Fits at a time; None: one per core (or the
+                :func:`~gp_ctc.gp.fit_threads` in force), at most p. One when a model may use
+                several BLAS threads itself (``blas_threads`` other than 1).
+            how: ``"processes"`` or ``"threads"``; None: processes on Linux up to Python 3.11,
+                else threads (:mod:`gp_ctc.gp.side_by_side`).
 
         Returns:
             self.
         """
+        if how is not None and how not in SIDE_BY_SIDE:
+            raise InputError(f"how must be one of {SIDE_BY_SIDE} or None, got {how!r}")
         X = check_X(X)
         Y = self._as_2d(Y, len(X))
         models = self._outputs(Y.shape[1])
         workers = _fit_workers(workers, models)
-
-        def fit_one(k: int) -> None:
-            models[k].fit(X, Y[:, k], active)
-
         if workers == 1:
-            for k in range(len(models)):
-                fit_one(k)
-        else:  # BLAS at one thread for the whole block: threadpoolctl's limit is per process
-            with blas_limit(1), ThreadPoolExecutor(workers) as pool:
-                list(pool.map(fit_one, range(len(models))))
+            for k, model in enumerate(models):
+                model.fit(X, Y[:, k], active)
+        else:
+            fit_side_by_side(models, X, Y, active, workers, how)
         self.models_ = models
         self._changed()
         return self

@@ -67,21 +67,39 @@ def test_online_from_nothing_fixes_the_number_of_outputs():
 
 
 def test_fits_side_by_side_equal_the_fits_one_by_one():
-    """Threads (workers=2, 3) give every output the model it gets alone, to the last bit (each
-    model has its own seed; BLAS runs one thread either way); a model allowed several BLAS
-    threads is fitted alone; a bad worker count is an input error."""
+    """Threads and forked processes (workers=2, 3) give every output the model it gets alone, to
+    the last bit (each model has its own seed; BLAS runs one thread either way); a model allowed
+    several BLAS threads is fitted alone; a bad worker count is an input error."""
     X, y = smooth_data(300, 2, 8)
     Y = np.column_stack([y, np.sin(3 * y), y**2, -y])
     one = MultiOutputSparseGP(n_active=12, fitting=FAST, seed=3).fit(X, Y, workers=1)
-    for workers in (2, 3):
-        side = MultiOutputSparseGP(n_active=12, fitting=FAST, seed=3).fit(X, Y, workers=workers)
+    for workers, how in [(2, None), (3, "threads"), (2, "processes"), (3, "processes")]:
+        side = MultiOutputSparseGP(n_active=12, fitting=FAST, seed=3).fit(X, Y, workers=workers,
+                                                                          how=how)
         np.testing.assert_array_equal(side.predict(X[:9]), one.predict(X[:9]))
         assert [g.active_.tolist() for g in side.models_] == [g.active_.tolist() for g in one.models_]
+        assert side.log_marginal_likelihood() == one.log_marginal_likelihood()
     from gp_ctc.gp.multi import _fit_workers
     assert _fit_workers(None, [SparseGP(blas_threads=None), SparseGP()]) == 1
     assert _fit_workers(8, [SparseGP(), SparseGP()]) == 2
     with pytest.raises(InputError, match="workers"):
         MultiOutputSparseGP(n_active=3).fit(X, Y, workers=0)
+
+
+@pytest.mark.parametrize("how", ["processes", "threads"])
+def test_fits_side_by_side_raise_their_warnings_and_errors_here(how):
+    """A fit's warning reaches the caller once per output, from a child process as from a
+    thread; a fit's error is raised here, naming its cause."""
+    X = np.repeat(smooth_data(4, 2, 9)[0], 5, axis=0)  # 4 distinct inputs, 20 rows
+    Y = np.column_stack([X[:, 0], X[:, 1]])
+    with pytest.warns(RuntimeWarning, match="only 4 of the requested 6") as caught:
+        MultiOutputSparseGP(n_active=6, fitting=FAST).fit(X, Y, workers=2, how=how)
+    assert sum("only 4 of the requested 6" in str(w.message) for w in caught) == 2
+    with pytest.raises(InputError, match="n_active=30 exceeds"):
+        MultiOutputSparseGP(models=[SparseGP(n_active=3), SparseGP(n_active=30)]).fit(
+            X, Y, workers=2, how=how)
+    with pytest.raises(InputError, match="how must be one of"):
+        MultiOutputSparseGP(n_active=3).fit(X, Y, how="fork")
 
 
 def test_fit_threads_sets_the_default_share_of_cores(monkeypatch):
@@ -115,3 +133,16 @@ def test_bad_arguments_are_input_errors():
     X, _ = smooth_data(20, 2, 6)
     with pytest.raises(InputError, match=r"y has shape \(19, 2\), expected \(20, p\)"):
         MultiOutputSparseGP(n_active=3).fit(X, np.zeros((19, 2)))
+
+
+def test_forked_processes_only_where_forking_is_silent(monkeypatch):
+    """The default is processes on Linux up to Python 3.11 outside daemonic processes."""
+    import multiprocessing
+    import sys
+
+    from gp_ctc.gp.side_by_side import forked_processes_available
+
+    expected = sys.platform.startswith("linux") and sys.version_info < (3, 12)
+    assert forked_processes_available() is expected
+    monkeypatch.setattr(multiprocessing.current_process(), "daemon", True, raising=False)
+    assert forked_processes_available() is False
