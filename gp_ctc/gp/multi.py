@@ -249,7 +249,7 @@ class MultiOutputSparseGP:
 
 
 def _fit_workers(workers: int | None, models: Sequence[SparseGP]) -> int:
-    """Threads for fitting ``models`` side by side (see :meth:`MultiOutputSparseGP.fit`)."""
+    """Fits at a time for ``models`` side by side (see :meth:`MultiOutputSparseGP.fit`)."""
     if workers is not None and (int(workers) != workers or workers < 1):
         raise InputError(f"workers must be a positive integer or None, got {workers!r}")
     if any(g.blas_threads != 1 for g in models):
