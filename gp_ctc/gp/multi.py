@@ -92,8 +92,8 @@ class MultiOutputSparseGP:
             workers: Fits at a time; None: one per core (or the
                 :func:`~gp_ctc.gp.fit_threads` in force), at most p. One when a model may use
                 several BLAS threads itself (``blas_threads`` other than 1).
-            how: ``"processes"`` or ``"threads"``; None: processes on Linux up to Python 3.11,
-                else threads (:mod:`gp_ctc.gp.side_by_side`).
+            how: ``"processes"`` or ``"threads"``; None: forked processes where
+                :func:`~gp_ctc.gp.side_by_side.forked_processes_available`, else threads.
 
         Returns:
             self.

@@ -79,7 +79,7 @@ def fit_side_by_side(models: Sequence[SparseGP], X: np.ndarray, Y: np.ndarray,
 def _fit_in_child(k: int) -> tuple[SparseGPState, list[tuple[str, type[Warning]]]]:
     """In a forked child: fit model ``k`` of the inherited work; its state and its warnings."""
     models, X, Y, active = _WORK[-1]
-    with warnings.catch_warnings(record=True) as caught, blas_limit(1):
+    with warnings.catch_warnings(record=True) as caught:  # the fit limits BLAS itself
         warnings.simplefilter("always")
         model = models[k].fit(X, Y[:, k], active)
     return model.state(), [(str(w.message), w.category) for w in caught]
