@@ -51,8 +51,7 @@ class RigidBodyMean:
         beyond σ). :meth:`predict_one_var` adds its variance at a state, diag(Y Σ Yᵀ), which
         the GPs' std cannot hold: the mean's error there is a function the GPs see only through
         noise. Samples are treated as independent, so with noise correlated in time Σ is a
-        lower bound. ``predict_one`` costs one regressor evaluation (measured here: 3.3 µs on
-        the UR5, 4.0 µs on the Panda).
+        lower bound. ``predict_one`` costs one regressor evaluation (one Pinocchio call).
     """
 
     def __init__(self, model: RobotModel, rcond: float = 1e-10, friction: bool = False) -> None:
