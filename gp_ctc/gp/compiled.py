@@ -1,7 +1,7 @@
 """Compiled kernels (Numba) for the control step's small dense work: triangular solves with one
 right-hand side, rank-one Cholesky up- and downdates in O(m²), the RBF kernel column of one
-input, the means of stacked posteriors, and the online window's entry, an insertion's and a
-deletion's two stages.
+input, the one-point features, and the online window's entry, an insertion's and a deletion's
+two stages (the one-point predictions' kernels: :mod:`~gp_ctc.gp.compiled_point`).
 
 At the control loop's sizes (m ≈ 50) each NumPy or LAPACK call costs a few microseconds of
 wrapper around well under a microsecond of arithmetic, and an update was ~30 of them
@@ -27,8 +27,6 @@ __all__ = [
     "rbf_column",
     "refactor_columns",
     "solve_factored",
-    "stack_write",
-    "stacked_means",
     "trsv_lower",
     "trsv_lower_t",
     "window_entry",
@@ -158,45 +156,6 @@ def rbf_column(x, X, inv_ls, signal_var, out):  # pragma: no cover - compiled
             t = (X[i, k] - x[k]) * inv_ls[k]
             s += t * t
         out[i] = signal_var * math.exp(-0.5 * s)
-
-
-@numba.njit("void(f8[:, :, :], f8[:, :], f8[:, :], f8[:], f8[:])", **_JIT)
-def stacked_means(Z, W, scale, x, out):  # pragma: no cover - compiled
-    """``out[j] = sum_i W[j, i] exp(-|Z[j, i] - x * scale[j]|²)`` for stacked posteriors:
-    ``Z`` (p, M, d) the active inputs times ``scale`` (p, d), ``W`` (p, M) the weights, ``x``
-    (d,); ``out`` (p,)."""
-    p, M, d = Z.shape
-    for j in range(p):
-        acc = 0.0
-        for i in range(M):
-            w = W[j, i]
-            if w == 0.0:
-                continue
-            s = 0.0
-            for k in range(d):
-                t = Z[j, i, k] - x[k] * scale[j, k]
-                s += t * t
-            acc += w * math.exp(-s)
-        out[j] = acc
-
-
-@numba.njit("void(f8[:, :, :], f8[:, :], f8[:, :], i8, f8[:, :], f8[:], f8[:], f8, f8)", **_JIT)
-def stack_write(Z, W, scale, j, Xa, inv_ls, alpha, signal_var, far):  # pragma: no cover
-    """Write posterior ``j`` into the stacks of :func:`stacked_means`: ``scale[j] = inv_ls /
-    sqrt(2)``, ``Z[j, i] = Xa[i] * scale[j]`` and ``W[j, i] = signal_var alpha[i]`` for its m
-    active points (``Xa`` (m, d), ``alpha`` (m,)); the rows above m get ``far`` and weight 0."""
-    m, d = Xa.shape
-    for k in range(d):
-        scale[j, k] = inv_ls[k] * math.sqrt(0.5)
-    for i in range(Z.shape[1]):
-        if i < m:
-            for k in range(d):
-                Z[j, i, k] = Xa[i, k] * scale[j, k]
-            W[j, i] = signal_var * alpha[i]
-        else:
-            for k in range(d):
-                Z[j, i, k] = far
-            W[j, i] = 0.0
 
 
 @numba.njit("void(f8[:], f8[:], f8[:], f8[:])", **_JIT)
@@ -360,9 +319,6 @@ def _warm_up() -> None:
     chol_delete_into(np.eye(2), 0, np.empty((1, 1)), np.empty(2))
     deleted_lm(np.eye(2), np.eye(2), 0, np.eye(1), np.empty((2, 2)), np.empty((1, 1)), np.empty(2))
     rbf_column(one, mat, one, 1.0, vec)
-    Z, W, scale = np.zeros((1, 1, 1)), np.zeros((1, 1)), np.ones((1, 1))
-    stack_write(Z, W, scale, 0, mat, one, one, 1.0, 1e100)
-    stacked_means(Z, W, scale, one, vec)
     periodic_features(one, one, one, np.empty(4))
     valid = np.zeros(1, dtype=np.bool_)
     window_entry(one, 1.0, mat, one, 1.0, one, mat, mat, one, np.zeros((1, 1)), np.zeros((1, 1)),

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .compiled import stack_write, stacked_means
+from .compiled_point import stack_write, stacked_means
 from .predictor import _FAR
 
 __all__ = ["MeanStack"]
@@ -19,7 +19,7 @@ class MeanStack:
     The active inputs of every posterior, divided by ``sqrt(2)`` times its lengthscales, are
     stacked into one (p, M, d) array (M the largest active set, smaller ones padded with
     far-away points of weight zero), and the weights ``signal_var * alpha`` into (p, M): the
-    p means are one compiled call (:func:`~gp_ctc.gp.compiled.stacked_means`; 4.6 µs against
+    p means are one compiled call (:func:`~gp_ctc.gp.compiled_point.stacked_means`; 4.6 µs against
     26 µs for the six NumPy operations it replaced, at (2, 50, 6) on this machine). A
     posterior that changes (an online update of one output) is written back with
     :meth:`refresh`, O(m d), instead of rebuilding the stack.

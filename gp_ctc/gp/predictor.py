@@ -10,6 +10,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from ..errors import InputError
+from .compiled_point import inverse_point
 from .posterior import Posterior
 
 __all__ = ["SOLVE_CALLS", "PointPredictor", "inverse_rows"]
@@ -37,7 +38,8 @@ def inverse_rows(post: Posterior) -> np.ndarray:
 
 
 class _Point:
-    """One posterior's single-point evaluation: two triangular solves, or its inverse rows."""
+    """One posterior's single-point evaluation: two triangular solves, or its inverse rows
+    (one compiled call, :func:`~gp_ctc.gp.compiled_point.inverse_point`)."""
 
     def __init__(self, post: Posterior) -> None:
         self.post, self.m = post, len(post.alpha)
@@ -45,24 +47,23 @@ class _Point:
         self.Za = post.Xa * self.inv_ls  # (m, d) active inputs divided by the lengthscales
         self.LT, self.LAT = post.L.T, post.LA.T  # Fortran-ordered views for dtrtrs
         self.P: np.ndarray | None = None  # (2m + 1, m) inverse rows, once built
+        self.PT: np.ndarray | None = None  # (m, 2m + 1) the same, transposed, C-ordered
 
     def invert(self) -> None:
         """Build the inverse rows (O(m^3) once; each evaluation then O(m^2))."""
         self.P = inverse_rows(self.post)
+        self.PT = np.ascontiguousarray(self.P.T)
 
     def __call__(self, x: np.ndarray) -> tuple[float, float]:
         """Mean and latent std at ``x`` (d,) (eq. 23-24)."""
         post, m = self.post, self.m
         if m == 0:
             return 0.0, math.sqrt(post.signal_var)
-        diff = self.Za - x * self.inv_ls
-        e = np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
-        if self.P is not None:
-            v = self.P @ e
-            a, b = v[1 : m + 1], v[m + 1 :]
-            mean, var = float(v[0]), post.signal_var - a @ a + b @ b
+        if self.PT is not None:
+            mean, var = inverse_point(x, self.Za, self.inv_ls, self.PT, post.signal_var)
         else:
-            k = post.signal_var * e
+            diff = self.Za - x * self.inv_ls
+            k = post.signal_var * np.exp(-0.5 * np.einsum("ij,ij->i", diff, diff))
             a = lapack.dtrtrs(self.LT, k, lower=0, trans=1)[0]
             b = lapack.dtrtrs(self.LAT, k, lower=0, trans=1)[0]
             mean, var = float(k @ post.alpha), post.signal_var - a @ a + post.noise_var * (b @ b)

@@ -1,7 +1,6 @@
 """The compiled kernels against dense NumPy / SciPy references: triangular solves, rank-one
 Cholesky up- and downdates, the online window's entry, an insertion and a deletion, the stacked
-means and the one-point
-features."""
+means, a posterior's mean and variance at one input, and the one-point features."""
 
 from __future__ import annotations
 
@@ -21,12 +20,11 @@ from gp_ctc.gp.compiled import (
     rbf_column,
     refactor_columns,
     solve_factored,
-    stack_write,
-    stacked_means,
     trsv_lower,
     trsv_lower_t,
     window_entry,
 )
+from gp_ctc.gp.compiled_point import inverse_point, stack_write, stacked_means
 from gp_ctc.learning.dataset import _periodic
 
 __all__: list[str] = []
@@ -254,6 +252,30 @@ def test_stacked_means_equal_the_kernel_sums():
         rbf_column(x, Xa, 1.0 / ls, 1.0, k)
         assert out[j] == pytest.approx(sf2 * k @ alpha, rel=1e-12)
         np.testing.assert_allclose(k, np.exp(-0.5 * (((Xa - x) / ls) ** 2).sum(1)), rtol=1e-13)
+
+
+@pytest.mark.parametrize("m", [1, 7, 40])
+def test_inverse_point_equals_the_dense_posterior_at_one_input(m):
+    """inverse_point on a posterior's inverse rows gives the dense PP mean and latent variance
+    (eq. 23-24), for strided inputs too."""
+    from gp_ctc.gp import build_posterior
+    from gp_ctc.gp.posterior import predict_posterior
+    from gp_ctc.gp.predictor import inverse_rows
+
+    rng = np.random.default_rng(m)
+    d = 3
+    X = rng.uniform(-2.0, 2.0, (200, d))
+    y = np.sin(X).sum(axis=1) + 0.1 * rng.normal(size=200)
+    params = {"lengthscales": np.array([0.8, 1.3, 2.0]), "signal_var": 1.7, "noise_var": 0.02}
+    post = build_posterior(X, y, X[:m], params)
+    PT = np.ascontiguousarray(inverse_rows(post).T)
+    Za = np.asfortranarray(post.Xa / post.lengthscales)  # any layout
+    Xs = rng.uniform(-3.0, 3.0, (5, 2 * d))[:, ::2]  # strided rows
+    mean, var = predict_posterior(post, Xs, True)
+    for x, mu, v in zip(Xs, mean, var, strict=True):
+        got_mu, got_var = inverse_point(x, Za, 1.0 / post.lengthscales, PT, post.signal_var)
+        assert got_mu == pytest.approx(mu, rel=1e-9, abs=1e-12)
+        assert got_var == pytest.approx(v, rel=1e-7, abs=1e-10)
 
 
 def test_periodic_features_of_one_state_equal_the_batch_map():
