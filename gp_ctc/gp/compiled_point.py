@@ -15,9 +15,9 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["inverse_point", "stack_write", "stacked_means"]
+from .compiled import _JIT
 
-_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+__all__ = ["inverse_point", "stack_write", "stacked_means"]
 
 
 @numba.njit("Tuple((f8, f8))(f8[:], f8[:, :], f8[:], f8[:, :], f8)", **_JIT)

@@ -46,13 +46,11 @@ class _Point:
         self.inv_ls = 1.0 / post.lengthscales  # (d,)
         self.Za = post.Xa * self.inv_ls  # (m, d) active inputs divided by the lengthscales
         self.LT, self.LAT = post.L.T, post.LA.T  # Fortran-ordered views for dtrtrs
-        self.P: np.ndarray | None = None  # (2m + 1, m) inverse rows, once built
-        self.PT: np.ndarray | None = None  # (m, 2m + 1) the same, transposed, C-ordered
+        self.PT: np.ndarray | None = None  # (m, 2m + 1) inverse rows, transposed, once built
 
     def invert(self) -> None:
         """Build the inverse rows (O(m^3) once; each evaluation then O(m^2))."""
-        self.P = inverse_rows(self.post)
-        self.PT = np.ascontiguousarray(self.P.T)
+        self.PT = np.ascontiguousarray(inverse_rows(self.post).T)
 
     def __call__(self, x: np.ndarray) -> tuple[float, float]:
         """Mean and latent std at ``x`` (d,) (eq. 23-24)."""
@@ -86,7 +84,7 @@ def _stacked(points: list[_Point]) -> _Stack:
     M = max(1, max(pt.m for pt in points))
     Za, P = np.full((p, M, d), _FAR), np.zeros((p, 2 * M + 1, M))
     for j, pt in enumerate(points):
-        m, rows = pt.m, inverse_rows(pt.post) if pt.P is None else pt.P
+        m, rows = pt.m, inverse_rows(pt.post) if pt.PT is None else pt.PT.T
         Za[j, :m] = pt.Za
         P[j, 0, :m] = rows[0]
         P[j, 1 : m + 1, :m] = rows[1 : m + 1]
@@ -136,13 +134,13 @@ class PointPredictor:
     @property
     def inverses(self) -> bool:
         """Whether the predictor is in inverse mode."""
-        return self._stack is not None or self._points[0].P is not None
+        return self._stack is not None or self._points[0].PT is not None
 
     def _count(self) -> None:
         """Count a call: the first one after the solve-mode calls builds the inverses."""
         if self._solves:
             self._solves -= 1
-        elif self._stack is None and self._points[0].P is None:
+        elif self._stack is None and self._points[0].PT is None:
             for pt in self._points:
                 pt.invert()
 
