@@ -73,7 +73,7 @@ def fit_side_by_side(models: Sequence[SparseGP], X: np.ndarray, Y: np.ndarray,
     for model, (state, caught) in zip(models, outcomes, strict=True):
         for message, category in caught:
             warnings.warn(message, category, stacklevel=3)
-        model._restore(state)
+        model.load_state(state)
 
 
 def _fit_in_child(k: int) -> tuple[SparseGPState, list[tuple[str, type[Warning]]]]:

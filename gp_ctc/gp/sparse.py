@@ -99,10 +99,20 @@ class SparseGP(OnlineUpdates):
 
     def _reset(self) -> None:
         """Forget any fitted or online state."""
-        self._restore(SparseGPState(self.settings))
+        self.load_state(SparseGPState(self.settings))
 
-    def _restore(self, st: SparseGPState) -> None:
-        """Take the fitted and online state of ``st`` (the online statistics are copied)."""
+    def load_state(self, st: SparseGPState) -> None:
+        """Take the fitted and online state of a :meth:`state` snapshot, in place (the online
+        statistics are copied). The snapshot's settings are not applied: it must come from a
+        model with this one's settings; :meth:`from_state` builds a model with them.
+
+        Raises:
+            ValueError: ``st`` was made with another ``n_active``, ``selection`` or ``objective``.
+        """
+        for name in ("n_active", "selection", "objective"):
+            if st.settings[name] != getattr(self, name):
+                raise ValueError(f"load_state: the snapshot's {name}={st.settings[name]!r} is not "
+                                 f"this model's {getattr(self, name)!r}; use SparseGP.from_state")
         self.d_, self.params_ = st.d, st.params
         self._n_seen, self._n_updates, self._auto_params = st.n_seen, st.n_updates, st.auto_params
         self._active, self._active_y, self._lml = st.active, st.active_y, st.objective_value
@@ -128,7 +138,7 @@ class SparseGP(OnlineUpdates):
     def from_state(cls, state: SparseGPState) -> SparseGP:
         """The model a :meth:`state` snapshot describes; predictions equal bit for bit."""
         gp = cls(**state.settings)
-        gp._restore(state)
+        gp.load_state(state)
         return gp
 
     # ------------------------------------------------------------------ fitting
@@ -169,7 +179,7 @@ class SparseGP(OnlineUpdates):
         active_y = y[res.active].copy()
         if not np.array_equal(res.inputs, X[res.active]):
             active_y = predict_posterior(posterior, res.inputs)[0]  # refined: no data there
-        self._restore(SparseGPState(
+        self.load_state(SparseGPState(
             self.settings, X.shape[1], res.params, n, active=res.active,
             active_y=active_y, objective_value=res.value, posterior=posterior,
             tail=(X[-window:].copy(), y[-window:].copy())))

@@ -48,6 +48,19 @@ def test_state_round_trip_is_bit_identical_and_independent(fitted):
     assert SparseGP.from_state(snap).n_updates_ == 1
 
 
+def test_load_state_takes_a_snapshot_in_place_and_refuses_another_model(fitted):
+    """load_state: an unfitted model with the same settings predicts as the snapshot's model;
+    a snapshot of a model with another n_active is refused, naming the setting."""
+    gp, X, y = fitted
+    twin = SparseGP(**gp.settings)
+    twin.load_state(gp.state())
+    np.testing.assert_array_equal(twin.predict(X[:5], return_std=True)[1],
+                                  gp.predict(X[:5], return_std=True)[1])
+    other = SparseGP(**{**gp.settings, "n_active": gp.n_active + 1})
+    with pytest.raises(ValueError, match="n_active"):
+        other.load_state(gp.state())
+
+
 def test_settings_make_an_unfitted_copy(fitted):
     """SparseGP(**gp.settings) has the same settings and refits to the same model."""
     gp, X, y = fitted
