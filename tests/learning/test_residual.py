@@ -101,12 +101,20 @@ def test_acceleration_basis_maps_through_the_mass_matrix(arms, small_data):
         M = masses[k]
         np.testing.assert_allclose(mean[k], M @ (inner_mean[k] + res.offset), rtol=1e-10)
         np.testing.assert_allclose(std[k], np.sqrt(M**2 @ inner_std[k] ** 2), rtol=1e-10)
-        # the one-point paths' rounding (1e-6 relative, as in the torque basis) mixed by M̂
-        scale = 1e-5 * np.max(np.abs(mean[k]))
+        # the one-point paths are the inner GPs' one-point paths mapped by M̂, to the last bits
+        x = res.inputs(q[k:k + 1], dq[k:k + 1], v[k:k + 1])[0]
+        inner_m1, inner_s1 = res.model.predict_one(x)
         m1, s1 = res.predict_step(q[k], dq[k], v[k])
-        np.testing.assert_allclose(m1, mean[k], rtol=0, atol=scale)
-        np.testing.assert_allclose(s1, std[k], rtol=1e-4, atol=1e-6)
-        np.testing.assert_allclose(res.predict_mean_step(q[k], dq[k], v[k]), mean[k], rtol=0, atol=scale)
+        np.testing.assert_allclose(m1, M @ (inner_m1 + res.offset), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(s1, np.sqrt(M**2 @ inner_s1**2), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(res.predict_mean_step(q[k], dq[k], v[k]),
+                                   M @ (res.model.predict_mean_point(x) + res.offset), rtol=1e-12, atol=1e-14)
+        # ... and near the batch path's: this fit's lengthscales reach 1e3 and its weights
+        # alpha 1e7, so k·alpha cancels terms ~1e10 times its size and the kernel column's
+        # rounding (1e-16, in another order on each path and machine) shows at ~1e-5 relative.
+        # The one-point paths against the batch path to rounding: tests/gp/test_predictor.py.
+        np.testing.assert_allclose(m1, mean[k], rtol=1e-3)
+        np.testing.assert_allclose(s1, std[k], rtol=1e-3)
     with pytest.raises(InputError, match="needs the nominal arm"):
         GPResidual(2, "periodic", 20, basis="acceleration")
     with pytest.raises(InputError, match="unknown residual basis"):
