@@ -8,7 +8,7 @@ motions are independent; inputs and targets standardised by the training set. SM
 set against the noise-free torques.
 
 Peers, each timed around its whole fit on this machine:
-- ``SparseGP`` (library defaults; ``objective="dtc"``; the defaults with the active inputs
+- ``SparseGP`` (library defaults; ``objective="dtc"``; each of those with the active inputs
   refined, ``FitOptions(refine_iters=150)``): greedy maximum-error selection with the sparse
   marginal likelihood, one BLAS thread;
 - GPyTorch's SGPR (``InducingPointKernel``: inducing inputs learned, initialised at a random
@@ -53,9 +53,17 @@ JOINT = 1
 the largest and the most state-dependent (gravity of the whole arm)."""
 N_TRAIN, N_TEST = 3500, 1000
 ADAM_STEPS, ADAM_LR = 200, 0.1
-PEERS = ("sparse", "sparse-dtc", "sparse-refined", "gpytorch", "exact")
 REFINE_ITERS = 150
-"""``sparse-refined``: the library defaults plus ``FitOptions(refine_iters=150)``."""
+SPARSE_PEERS = {
+    "sparse": {},
+    "sparse-dtc": {"objective": "dtc"},
+    "sparse-refined": {"fitting": FitOptions(refine_iters=REFINE_ITERS)},
+    "sparse-dtc-refined": {"objective": "dtc", "fitting": FitOptions(refine_iters=REFINE_ITERS)},
+}
+"""SparseGP's settings in each of its rows: the library defaults, ``objective="dtc"``, and each
+with the active inputs refined (``FitOptions(refine_iters=150)``)."""
+PEERS = (*SPARSE_PEERS, "gpytorch", "exact")
+VERDICT_PEERS = (*SPARSE_PEERS, "gpytorch")
 SYNTHETIC_M = 50
 EXACT_MAXITER = 30
 
@@ -178,12 +186,8 @@ def fit_exact(X, y, Xs, ys) -> dict:
 
 def run_peer(peer: str, X, y, Xs, ys, m: int) -> dict:
     """One peer's fit on training data (X, y), scored on (Xs, ys)."""
-    if peer == "sparse":
-        return fit_sparse(X, y, Xs, ys, m)
-    if peer == "sparse-dtc":
-        return fit_sparse(X, y, Xs, ys, m, objective="dtc")
-    if peer == "sparse-refined":
-        return fit_sparse(X, y, Xs, ys, m, fitting=FitOptions(refine_iters=REFINE_ITERS))
+    if peer in SPARSE_PEERS:
+        return fit_sparse(X, y, Xs, ys, m, **SPARSE_PEERS[peer])
     if peer == "gpytorch":
         return fit_gpytorch(X, y, Xs, ys, m)
     if peer == "exact":
@@ -204,7 +208,7 @@ def study(args, state: State) -> None:
     if args.synthetic:
         syn = synthetic_data()
         jobs += [(f"synthetic/{p}/m{SYNTHETIC_M}", p, syn, SYNTHETIC_M)
-                 for p in ("sparse", "sparse-dtc", "sparse-refined", "gpytorch") if p in args.peers]
+                 for p in VERDICT_PEERS if p in args.peers]
     for key, peer, data, m in jobs:
         if state.get(key) is not None:
             continue
@@ -220,7 +224,7 @@ def _verdict_rows(runs: dict, prefix: str, m: int) -> list[str]:
     GPyTorch's fit of the same data."""
     ref = runs.get(prefix.format(peer="gpytorch"))
     rows = []
-    for peer in ("sparse", "sparse-dtc", "sparse-refined", "gpytorch"):
+    for peer in VERDICT_PEERS:
         r = runs.get(prefix.format(peer=peer))
         if r is None:
             continue

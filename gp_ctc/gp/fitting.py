@@ -18,6 +18,7 @@ __all__ = [
     "PILOT_ITERS",
     "PILOT_MAX_ACTIVE",
     "PILOT_POINTS",
+    "REFINE_START_CAP",
     "SCREEN_MIN_ACTIVE",
     "FitResult",
     "em_fit",
@@ -43,6 +44,11 @@ new sets lowered it by 145–11,089 and their optimisations ended 25–1,270 abo
 of five rounds; screened, one joint's fit stopped early and tracked 7× worse than the nominal
 model (docs/gp-notes.md). At m = 50 the same runs were the same with or without it, and the
 rounds it saves are cheap below it (their cost grows as m²)."""
+REFINE_START_CAP = 2.0
+"""Refinement's first stage bounds each lengthscale by this many times its input's standard
+deviation. On the synthetic d = 6 benchmark (DTC, m = 50) a cap of 2 or 5 led, once released,
+to DTC objectives 8,387 and 8,303 on all the data, against 7,064 with no capped stage
+(docs/gp-notes.md, round 16)."""
 
 
 class FitResult(NamedTuple):
@@ -197,10 +203,19 @@ def em_fit(
 def _refined(X: np.ndarray, y: np.ndarray, fit: FitResult, objective: str, options: FitOptions,
              bounds: list[tuple[float, float]], rng: np.random.Generator) -> FitResult:
     """``fit`` with its active inputs moved continuously (:func:`hyper.refine_inputs`, on the
-    optimisation subset), if that raises the objective on all the data; else ``fit``."""
+    optimisation subset), if that raises the objective on all the data; else ``fit``.
+
+    Two stages: the lengthscales first bounded by :data:`REFINE_START_CAP` times their inputs'
+    standard deviations, then within ``bounds``, from where the first stage ended. Started
+    where EM ended (with lengthscales often 10²–10³ times the inputs' spread), a refinement
+    stays in that basin; the capped stage lets the inputs spread over the data first, and on
+    the synthetic d = 6 benchmark it ends at a higher objective (docs/gp-notes.md, round 16)."""
     Xo, yo = optimization_subset(X, y, options.max_opt_points, rng)
-    params, inputs, _ = hyper.refine_inputs(Xo, yo, fit.inputs, fit.params, objective,
-                                            options.refine_iters, bounds)
+    capped = hyper.lengthscales_capped(bounds, Xo, REFINE_START_CAP)
+    params, inputs = fit.params, fit.inputs
+    for stage_bounds in (capped, bounds):
+        params, inputs, _ = hyper.refine_inputs(Xo, yo, inputs, params, objective,
+                                                options.refine_iters, stage_bounds)
     try:
         factors = posterior_factors(X, y, inputs, params)
     except NumericalError:  # moved onto each other: keep the data points

@@ -17,6 +17,7 @@ __all__ = [
     "init_candidates",
     "init_params",
     "log_bounds",
+    "lengthscales_capped",
     "optimize_params",
     "pack",
     "refine_inputs",
@@ -116,6 +117,17 @@ def log_bounds(X: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
     b.append((float(np.log(1e-6 * vy)), float(np.log(1e4 * vy))))
     b.append((float(np.log(max(1e-6 * vy, ABS_NOISE_FLOOR))), float(np.log(10.0 * vy))))
     return b
+
+
+def lengthscales_capped(bounds: list[tuple[float, float]], X: np.ndarray, factor: float
+                        ) -> list[tuple[float, float]]:
+    """``bounds`` (log space, d lengthscales first) with each lengthscale's upper bound lowered
+    to ``factor`` times its input's standard deviation in ``X`` (n, d), never below the lower
+    bound; the variances' bounds unchanged."""
+    d = X.shape[1]
+    caps = np.log(factor * _spread(X))
+    capped = [(lo, float(max(lo, min(hi, c)))) for (lo, hi), c in zip(bounds[:d], caps, strict=True)]
+    return capped + list(bounds[d:])
 
 
 def user_log_bounds(bounds: dict, d: int) -> list[tuple[float, float]]:

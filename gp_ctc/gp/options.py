@@ -71,9 +71,11 @@ class FitOptions:
             points (selection always uses all); None = all points.
         refine_iters: After EM, move the active inputs continuously, jointly with the
             hyperparameters, along the objective's gradient (as SGPR does with its inducing
-            inputs) for at most this many L-BFGS-B iterations, on the optimisation subset; the
-            refined fit is kept if its objective on all the data is higher. 0: off (the inputs
-            stay data points).
+            inputs), on the optimisation subset, in two stages of at most this many L-BFGS-B
+            iterations each: with the lengthscales bounded by
+            :data:`~gp_ctc.gp.fitting.REFINE_START_CAP` times their inputs' spread, then
+            released; the refined fit is kept if its objective on all the data is higher.
+            0: off (the inputs stay data points).
     """
 
     multi_start: bool = True

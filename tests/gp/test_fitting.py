@@ -210,3 +210,41 @@ def test_refined_inputs_raise_the_objective_and_the_model_stays_usable():
     assert np.isfinite(refined.predict(Xt[:5])).all()
     with pytest.raises(Exception, match="refine_iters"):
         FitOptions(refine_iters=-1)
+
+
+def test_lengthscales_capped_lowers_only_the_lengthscales_upper_bounds():
+    """Each lengthscale's upper bound becomes factor × its input's std (never below its lower
+    bound, never above its old upper bound); the variances' bounds stay."""
+    rng = np.random.default_rng(0)
+    X = rng.normal(0.0, [1.0, 10.0, 0.001], (500, 3))
+    y = rng.normal(size=500)
+    bounds = hyper.log_bounds(X, y)
+    bounds[2] = (np.log(0.01), bounds[2][1])  # a lower bound above 2 × std of input 2
+    capped = hyper.lengthscales_capped(bounds, X, 2.0)
+    np.testing.assert_allclose([hi for _, hi in capped[:2]], np.log(2.0 * X.std(0)[:2]))
+    assert capped[2] == (np.log(0.01), np.log(0.01))
+    assert [lo for lo, _ in capped] == [lo for lo, _ in bounds] and capped[3:] == bounds[3:]
+    wide = hyper.lengthscales_capped(bounds, X, 1e6)
+    assert wide == [tuple(b) for b in bounds]
+
+
+def test_refinement_starts_with_capped_lengthscales_and_ends_higher_than_without():
+    """bench_gp.py's additive d = 6 function (n = 2,000, m = 20, DTC): refined from where EM ended,
+    the lengthscales run away to 10²-10³; the capped first stage then the released one end at a
+    higher objective than one released stage with the same iterations, and predict better."""
+    def target(X):
+        return (np.sin(X[:, 0]) + 0.5 * np.cos(1.5 * X[:, 1]) + np.sin(0.7 * (X[:, 2] + X[:, 3]))
+                + 0.5 * np.sin(0.5 * (X[:, 4] - X[:, 5])))
+
+    rng = np.random.default_rng(0)
+    X, Xt = rng.uniform(-2.0, 2.0, (2000, 6)), rng.uniform(-2.0, 2.0, (1000, 6))
+    y, ft = target(X) + 0.1 * rng.standard_normal(2000), target(Xt)
+    plain = SparseGP(n_active=20, objective="dtc", seed=0).fit(X, y)
+    staged = SparseGP(n_active=20, objective="dtc", seed=0, fitting=FitOptions(refine_iters=40)).fit(X, y)
+    params, inputs, _ = hyper.refine_inputs(X, y, plain.active_X_, plain.params_, "dtc", 80,
+                                            hyper.log_bounds(X, y))
+    one_stage = objective_value(X, y, inputs, params, "dtc")
+    assert np.max(params["lengthscales"]) > 5 * np.max(staged.params_["lengthscales"])
+    assert staged.log_marginal_likelihood() > one_stage > plain.log_marginal_likelihood()
+    err = [np.mean((g.predict(Xt) - ft) ** 2) / np.var(ft) for g in (plain, staged)]
+    assert err[1] < 0.5 * err[0]
