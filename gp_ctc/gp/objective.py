@@ -6,7 +6,7 @@ import numpy as np
 
 from .kernel import rbf, rbf_grad_contract, rbf_input_grad
 from .linalg import solve_lower, solve_lower_t
-from .posterior import Factors, posterior_factors
+from .posterior import Factors, block_columns, posterior_factors
 
 __all__ = [
     "OBJECTIVES",
@@ -17,6 +17,7 @@ __all__ = [
 ]
 
 OBJECTIVES = ("vfe", "dtc")
+
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
@@ -119,9 +120,8 @@ def _objective_parts(theta: np.ndarray, X: np.ndarray, y: np.ndarray, Xa: np.nda
     Minv = LMinv.T @ LMinv
     B = -Minv
     B[np.diag_indices(m)] += c / sn2
-    H = solve_lower_t(L, B) @ V
-    H += np.outer(solve_lower_t(L, Va), resid)
-    H *= f.Kuf  # G_uf * K_uf
+    grad, grad_inputs = _uf_contractions(solve_lower_t(L, B), solve_lower_t(L, Va), resid, f,
+                                         Xa, X, ls, inputs)
     P = np.outer(Va, Va) + sn2 * Minv
     P[np.diag_indices(m)] -= 1.0
     if c:
@@ -130,12 +130,32 @@ def _objective_parts(theta: np.ndarray, X: np.ndarray, y: np.ndarray, Xa: np.nda
         P += VVt / sn2
     Huu = -0.5 * solve_lower_t(L, solve_lower_t(L, P).T)
     Huu *= rbf(Xa, Xa, ls, sf2)
-    grad = rbf_grad_contract(H, Xa, X, ls) + rbf_grad_contract(Huu, Xa, Xa, ls)
+    grad += rbf_grad_contract(Huu, Xa, Xa, ls)
     if c:
         grad[d] -= n * sf2 / (2.0 * sn2)
     d_sn2 = 0.5 * (resid @ resid - (n - m) / sn2 - np.trace(Minv))
     d_sn2 += c * (n * sf2 - _trace_q(f, sn2)) / (2.0 * sn2**2)
-    grad_inputs = None
     if inputs:  # the VFE trace term's diagonal k(x, x) = s does not depend on Xa
-        grad_inputs = rbf_input_grad(H, Xa, X, ls) + 2.0 * rbf_input_grad(Huu, Xa, Xa, ls)
+        grad_inputs += 2.0 * rbf_input_grad(Huu, Xa, Xa, ls)
     return value, np.append(grad, sn2 * d_sn2), grad_inputs
+
+
+def _uf_contractions(C: np.ndarray, u: np.ndarray, resid: np.ndarray, f: Factors, Xa: np.ndarray,
+                     X: np.ndarray, ls: np.ndarray, inputs: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """The K_uf block's share of the gradients: ``H = (C V + u resid^T) * K_uf`` (m, n)
+    contracted with the kernel's log-parameter derivatives, shape (d + 1,), and (with
+    ``inputs``) its input derivatives, shape (m, d). H is formed in blocks of
+    :data:`~gp_ctc.gp.posterior.BLOCK_BYTES`, so that its temporaries stay in cache."""
+    m, n = f.V.shape
+    step = block_columns(m)
+    grad = np.zeros(X.shape[1] + 1)
+    grad_inputs = np.zeros_like(Xa) if inputs else None
+    for i in range(0, n, step):
+        s = slice(i, i + step)
+        H = C @ f.V[:, s]
+        H += np.outer(u, resid[s])
+        H *= f.Kuf[:, s]  # G_uf * K_uf
+        grad += rbf_grad_contract(H, Xa, X[s], ls)
+        if inputs:
+            grad_inputs += rbf_input_grad(H, Xa, X[s], ls)
+    return grad, grad_inputs

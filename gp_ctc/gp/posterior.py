@@ -9,7 +9,14 @@ import numpy as np
 from .kernel import rbf
 from .linalg import safe_cholesky, solve_lower, solve_lower_t
 
-__all__ = ["Posterior", "build_posterior", "posterior_factors", "posterior_from_factors", "predict_posterior"]
+__all__ = ["BLOCK_BYTES", "Posterior", "block_columns", "build_posterior", "posterior_factors",
+           "posterior_from_factors", "predict_posterior"]
+
+BLOCK_BYTES = 1 << 20
+"""Size of one block of an m x n matrix (K_uf, V, the gradient's G_uf * K_uf) when the factors
+and the objective's gradient are formed block by block (1 MiB, one core's L2 cache here):
+formed whole, at n = 8,000 and m = 50 their temporaries made an evaluation ~1.7x slower
+(docs/gp-notes.md, round 16)."""
 
 
 class Posterior(NamedTuple):
@@ -63,13 +70,25 @@ def posterior_factors(
     else:
         L, extra = safe_cholesky(Kuu + jitter * np.eye(len(Xa)))
         jitter += extra
-    Kuf = rbf(Xa, X, ls, sf2)
-    V = solve_lower(L, Kuf)
-    M = V @ V.T
+    m, n = len(Xa), len(X)
+    Kuf, V = np.empty((m, n)), np.empty((m, n))
+    M, Vy = np.zeros((m, m)), np.zeros(m)
+    step = block_columns(m)
+    for i in range(0, n, step):  # in blocks: their temporaries stay in cache
+        s = slice(i, i + step)
+        Kuf[:, s] = K = rbf(Xa, X[s], ls, sf2)
+        V[:, s] = Vb = solve_lower(L, K)
+        M += Vb @ Vb.T
+        Vy += Vb @ y[s]
     M[np.diag_indices_from(M)] += sn2
     LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")
-    beta = solve_lower(LM, V @ y)
+    beta = solve_lower(LM, Vy)
     return Factors(L, jitter, V, LM, beta, Kuf)
+
+
+def block_columns(m: int) -> int:
+    """Columns of an m x n matrix in one block of :data:`BLOCK_BYTES`, at least 64."""
+    return max(64, BLOCK_BYTES // (8 * max(m, 1)))
 
 
 def build_posterior(

@@ -73,3 +73,24 @@ def test_the_active_inputs_gradient_matches_finite_differences(kind):
 def _params(theta: np.ndarray) -> dict:
     return {"lengthscales": np.exp(theta[:-2]), "signal_var": float(np.exp(theta[-2])),
             "noise_var": float(np.exp(theta[-1]))}
+
+
+@pytest.mark.parametrize("kind", ["dtc", "vfe"])
+def test_factors_and_gradients_in_blocks_equal_those_formed_whole(kind, monkeypatch):
+    """K_uf, V and the gradient's G_uf * K_uf formed in blocks of 64 columns (the last one
+    shorter) give the factors, the objective and both gradients of one whole block."""
+    from gp_ctc.gp import posterior
+
+    X, y = smooth_data(300, 2, 8)
+    Xa = X[::15] + 0.02
+    theta = pack(P2)
+    whole = posterior.posterior_factors(X, y, Xa, P2), objective_and_input_grad(theta, X, y, Xa, kind)
+    monkeypatch.setattr(posterior, "BLOCK_BYTES", 8 * len(Xa) * 64)
+    assert posterior.block_columns(len(Xa)) == 64 and len(X) % 64
+    blocks = posterior.posterior_factors(X, y, Xa, P2), objective_and_input_grad(theta, X, y, Xa, kind)
+    for a, b in zip(whole[0], blocks[0], strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+    (va, ga, ia), (vb, gb, ib) = whole[1], blocks[1]
+    assert vb == pytest.approx(va, rel=1e-13)
+    np.testing.assert_allclose(gb, ga, rtol=1e-11, atol=1e-12 * np.abs(ga).max())
+    np.testing.assert_allclose(ib, ia, rtol=1e-11, atol=1e-12 * np.abs(ia).max())
