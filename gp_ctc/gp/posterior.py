@@ -9,14 +9,14 @@ import numpy as np
 from .kernel import rbf
 from .linalg import safe_cholesky, solve_lower, solve_lower_t
 
-__all__ = ["BLOCK_BYTES", "Posterior", "block_columns", "build_posterior", "posterior_factors",
+__all__ = ["BLOCK_COLUMNS", "Posterior", "build_posterior", "posterior_factors",
            "posterior_from_factors", "predict_posterior"]
 
-BLOCK_BYTES = 1 << 20
-"""Size of one block of an m x n matrix (K_uf, V, the gradient's G_uf * K_uf) when the factors
-and the objective's gradient are formed block by block (1 MiB, one core's L2 cache here):
-formed whole, at n = 8,000 and m = 50 their temporaries made an evaluation ~1.7x slower
-(docs/gp-notes.md, round 16)."""
+BLOCK_COLUMNS = 2048
+"""Columns of one block when an m x n matrix (K_uf, V, the gradient's G_uf * K_uf) is formed
+block by block, so that the temporaries stay in cache. Measured (docs/gp-notes.md, round 16): an
+evaluation at n = 8,000, m = 50 took 22 ms formed whole, 12.5 ms in blocks; blocks of 1 MiB
+(436 columns at m = 300) made a fit at m = 300 1.7x slower, blocks of 2,048 columns did not."""
 
 
 class Posterior(NamedTuple):
@@ -73,9 +73,8 @@ def posterior_factors(
     m, n = len(Xa), len(X)
     Kuf, V = np.empty((m, n)), np.empty((m, n))
     M, Vy = np.zeros((m, m)), np.zeros(m)
-    step = block_columns(m)
-    for i in range(0, n, step):  # in blocks: their temporaries stay in cache
-        s = slice(i, i + step)
+    for i in range(0, n, BLOCK_COLUMNS):  # in blocks: their temporaries stay in cache
+        s = slice(i, i + BLOCK_COLUMNS)
         Kuf[:, s] = K = rbf(Xa, X[s], ls, sf2)
         V[:, s] = Vb = solve_lower(L, K)
         M += Vb @ Vb.T
@@ -84,11 +83,6 @@ def posterior_factors(
     LM, _ = safe_cholesky(M, what="M = V V^T + noise_var I")
     beta = solve_lower(LM, Vy)
     return Factors(L, jitter, V, LM, beta, Kuf)
-
-
-def block_columns(m: int) -> int:
-    """Columns of an m x n matrix in one block of :data:`BLOCK_BYTES`, at least 64."""
-    return max(64, BLOCK_BYTES // (8 * max(m, 1)))
 
 
 def build_posterior(
