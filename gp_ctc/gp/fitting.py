@@ -205,17 +205,20 @@ def _refined(X: np.ndarray, y: np.ndarray, fit: FitResult, objective: str, optio
     """``fit`` with its active inputs moved continuously (:func:`hyper.refine_inputs`, on the
     optimisation subset), if that raises the objective on all the data; else ``fit``.
 
-    Two stages: the lengthscales first bounded by :data:`REFINE_START_CAP` times their inputs'
-    standard deviations, then within ``bounds``, from where the first stage ended. Started
+    Two stages, ``options.refine_iters`` iterations between them (the first gets the odd one):
+    the lengthscales first bounded by :data:`REFINE_START_CAP` times their inputs' standard
+    deviations, then within ``bounds``, from where the first stage ended. Started
     where EM ended (with lengthscales often 10²–10³ times the inputs' spread), a refinement
     stays in that basin; the capped stage lets the inputs spread over the data first, and on
     the synthetic d = 6 benchmark it ends at a higher objective (docs/gp-notes.md, round 16)."""
     Xo, yo = optimization_subset(X, y, options.max_opt_points, rng)
     capped = hyper.lengthscales_capped(bounds, Xo, REFINE_START_CAP)
     params, inputs = fit.params, fit.inputs
-    for stage_bounds in (capped, bounds):
-        params, inputs, _ = hyper.refine_inputs(Xo, yo, inputs, params, objective,
-                                                options.refine_iters, stage_bounds)
+    stages = ((capped, (options.refine_iters + 1) // 2), (bounds, options.refine_iters // 2))
+    for stage_bounds, iters in stages:
+        if iters:
+            params, inputs, _ = hyper.refine_inputs(Xo, yo, inputs, params, objective, iters,
+                                                    stage_bounds)
     try:
         factors = posterior_factors(X, y, inputs, params)
     except NumericalError:  # moved onto each other: keep the data points

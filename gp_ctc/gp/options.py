@@ -71,8 +71,8 @@ class FitOptions:
             points (selection always uses all); None = all points.
         refine_iters: After EM, move the active inputs continuously, jointly with the
             hyperparameters, along the objective's gradient (as SGPR does with its inducing
-            inputs), on the optimisation subset, in two stages of at most this many L-BFGS-B
-            iterations each: with the lengthscales bounded by
+            inputs), on the optimisation subset, for at most this many L-BFGS-B iterations
+            in two stages of half as many: with the lengthscales bounded by
             :data:`~gp_ctc.gp.fitting.REFINE_START_CAP` times their inputs' spread, then
             released; the refined fit is kept if its objective on all the data is higher.
             0: off (the inputs stay data points).

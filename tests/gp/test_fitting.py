@@ -230,8 +230,9 @@ def test_lengthscales_capped_lowers_only_the_lengthscales_upper_bounds():
 
 def test_refinement_starts_with_capped_lengthscales_and_ends_higher_than_without():
     """bench_gp.py's additive d = 6 function (n = 2,000, m = 20, DTC): refined from where EM ended,
-    the lengthscales run away to 10²-10³; the capped first stage then the released one end at a
-    higher objective than one released stage with the same iterations, and predict better."""
+    the lengthscales run away to 10²-10³; the capped first stage then the released one (40
+    iterations each) end at a higher objective than one released stage of 80, and predict
+    better."""
     def target(X):
         return (np.sin(X[:, 0]) + 0.5 * np.cos(1.5 * X[:, 1]) + np.sin(0.7 * (X[:, 2] + X[:, 3]))
                 + 0.5 * np.sin(0.5 * (X[:, 4] - X[:, 5])))
@@ -240,7 +241,7 @@ def test_refinement_starts_with_capped_lengthscales_and_ends_higher_than_without
     X, Xt = rng.uniform(-2.0, 2.0, (2000, 6)), rng.uniform(-2.0, 2.0, (1000, 6))
     y, ft = target(X) + 0.1 * rng.standard_normal(2000), target(Xt)
     plain = SparseGP(n_active=20, objective="dtc", seed=0).fit(X, y)
-    staged = SparseGP(n_active=20, objective="dtc", seed=0, fitting=FitOptions(refine_iters=40)).fit(X, y)
+    staged = SparseGP(n_active=20, objective="dtc", seed=0, fitting=FitOptions(refine_iters=80)).fit(X, y)
     params, inputs, _ = hyper.refine_inputs(X, y, plain.active_X_, plain.params_, "dtc", 80,
                                             hyper.log_bounds(X, y))
     one_stage = objective_value(X, y, inputs, params, "dtc")
