@@ -6,7 +6,7 @@ import numpy as np
 
 from .kernel import rbf, rbf_grad_contract, rbf_input_grad
 from .linalg import solve_lower, solve_lower_t
-from .posterior import BLOCK_COLUMNS, Factors, posterior_factors
+from .posterior import Factors, column_blocks, posterior_factors
 
 __all__ = [
     "OBJECTIVES",
@@ -17,7 +17,6 @@ __all__ = [
 ]
 
 OBJECTIVES = ("vfe", "dtc")
-
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
 
@@ -146,11 +145,9 @@ def _uf_contractions(C: np.ndarray, u: np.ndarray, resid: np.ndarray, f: Factors
     contracted with the kernel's log-parameter derivatives, shape (d + 1,), and (with
     ``inputs``) its input derivatives, shape (m, d). H is formed in blocks of
     :data:`~gp_ctc.gp.posterior.BLOCK_COLUMNS`, so that its temporaries stay in cache."""
-    n = f.V.shape[1]
     grad = np.zeros(X.shape[1] + 1)
     grad_inputs = np.zeros_like(Xa) if inputs else None
-    for i in range(0, n, BLOCK_COLUMNS):
-        s = slice(i, i + BLOCK_COLUMNS)
+    for s in column_blocks(f.V.shape[1]):
         H = C @ f.V[:, s]
         H += np.outer(u, resid[s])
         H *= f.Kuf[:, s]  # G_uf * K_uf

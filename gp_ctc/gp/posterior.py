@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from .kernel import rbf
 from .linalg import safe_cholesky, solve_lower, solve_lower_t
 
-__all__ = ["BLOCK_COLUMNS", "Posterior", "build_posterior", "posterior_factors",
+__all__ = ["BLOCK_COLUMNS", "Posterior", "build_posterior", "column_blocks", "posterior_factors",
            "posterior_from_factors", "predict_posterior"]
 
 BLOCK_COLUMNS = 2048
@@ -17,6 +18,11 @@ BLOCK_COLUMNS = 2048
 block by block, so that the temporaries stay in cache. Measured (docs/gp-notes.md, round 16): an
 evaluation at n = 8,000, m = 50 took 22 ms formed whole, 12.5 ms in blocks; blocks of 1 MiB
 (436 columns at m = 300) made a fit at m = 300 1.7x slower, blocks of 2,048 columns did not."""
+
+
+def column_blocks(n: int) -> Iterator[slice]:
+    """Slices of :data:`BLOCK_COLUMNS` consecutive columns (the last one shorter) covering n."""
+    return (slice(i, i + BLOCK_COLUMNS) for i in range(0, n, BLOCK_COLUMNS))
 
 
 class Posterior(NamedTuple):
@@ -73,8 +79,7 @@ def posterior_factors(
     m, n = len(Xa), len(X)
     Kuf, V = np.empty((m, n)), np.empty((m, n))
     M, Vy = np.zeros((m, m)), np.zeros(m)
-    for i in range(0, n, BLOCK_COLUMNS):  # in blocks: their temporaries stay in cache
-        s = slice(i, i + BLOCK_COLUMNS)
+    for s in column_blocks(n):  # in blocks: their temporaries stay in cache
         Kuf[:, s] = K = rbf(Xa, X[s], ls, sf2)
         V[:, s] = Vb = solve_lower(L, K)
         M += Vb @ Vb.T

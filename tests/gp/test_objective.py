@@ -79,14 +79,13 @@ def _params(theta: np.ndarray) -> dict:
 def test_factors_and_gradients_in_blocks_equal_those_formed_whole(kind, monkeypatch):
     """K_uf, V and the gradient's G_uf * K_uf formed in blocks of 64 columns (the last one
     shorter) give the factors, the objective and both gradients of one whole block."""
-    from gp_ctc.gp import objective, posterior
+    from gp_ctc.gp import posterior
 
     X, y = smooth_data(300, 2, 8)
     Xa = X[::15] + 0.02
     theta = pack(P2)
     whole = posterior.posterior_factors(X, y, Xa, P2), objective_and_input_grad(theta, X, y, Xa, kind)
     monkeypatch.setattr(posterior, "BLOCK_COLUMNS", 64)
-    monkeypatch.setattr(objective, "BLOCK_COLUMNS", 64)
     assert len(X) % 64
     blocks = posterior.posterior_factors(X, y, Xa, P2), objective_and_input_grad(theta, X, y, Xa, kind)
     for a, b in zip(whole[0], blocks[0], strict=True):
