@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import time
 from collections.abc import Sequence
@@ -11,12 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..gp import FitOptions, MultiOutputSparseGP, OnlineOptions, SparseGP
+from ..gp import MultiOutputSparseGP, OnlineOptions, SparseGP
 from .basis import BASES, AccelerationBasis
 from .dataset import POINT_MAPS, ResidualData, features
+from .joint_settings import checked_scale, gp_settings, per_joint, staggered
 from .rigid_body_mean import RigidBodyMean
 
-__all__ = ["GPResidual", "checked_scale", "held_out_nmse"]
+__all__ = ["GPResidual", "held_out_nmse"]
 
 class GPResidual:
     """Learned torque residual Δu(q, q̇, q̈) [N m]: one independent SparseGP per joint.
@@ -72,14 +72,14 @@ class GPResidual:
             raise InputError(f"unknown residual basis {basis!r}; choose from {BASES}")
         self.basis = basis
         self._basis = AccelerationBasis(arm) if basis == "acceleration" else None
-        settings = _gp_settings(gp_kwargs)
+        settings = gp_settings(gp_kwargs)
         seed = settings.pop("seed", 0)
-        params, param_bounds = _per_joint("params", params, nv), _per_joint(
+        params, param_bounds = per_joint("params", params, nv), per_joint(
             "param_bounds", param_bounds, nv)
         online = settings.pop("online", None) or OnlineOptions()
         self.model = MultiOutputSparseGP(models=[
             SparseGP(n_active=self.n_active, params=params[j], param_bounds=param_bounds[j],
-                     seed=None if seed is None else seed + j, online=_staggered(online, j, nv),
+                     seed=None if seed is None else seed + j, online=staggered(online, j, nv),
                      **settings)
             for j in range(self.nv)
         ])
@@ -311,7 +311,7 @@ class GPResidual:
         }
 
     @property
-    def n_active_per_joint(self) -> list[int]:
+    def n_activeper_joint(self) -> list[int]:
         """Current active-set size of each joint's GP."""
         sizes = []
         for gp in self.gps:
@@ -350,39 +350,3 @@ def held_out_nmse(residual, data: ResidualData) -> list[float]:
     mean, _ = residual.predict(data.q, data.dq, data.ddq)
     err = np.mean((mean - data.y_clean) ** 2, axis=0)
     return (err / np.maximum(np.var(data.y_clean, axis=0), 1e-300)).tolist()
-
-
-def _per_joint(name: str, value: dict | list[dict] | None, nv: int) -> list:
-    """One entry per joint from a shared value or a per-joint list."""
-    per_joint = value if isinstance(value, list) else [value] * nv
-    if len(per_joint) != nv:
-        raise InputError(f"{name} has {len(per_joint)} entries for {nv} joints")
-    return per_joint
-
-
-def _staggered(online: OnlineOptions, j: int, nv: int) -> OnlineOptions:
-    """Joint ``j``'s online options: off the control thread, its periodic work is offset by
-    ``j * reoptimize_every // nv`` updates (see the class notes)."""
-    if online.reoptimize == "inline" or online.schedule_offset:
-        return online
-    return dataclasses.replace(online, schedule_offset=j * online.reoptimize_every // nv)
-
-
-def _gp_settings(kwargs: dict) -> dict:
-    """SparseGP keyword arguments from GPResidual's: single FitOptions and OnlineOptions fields
-    are gathered into (a copy of) ``fitting`` and ``online``."""
-    out = dict(kwargs)
-    for group, cls in (("fitting", FitOptions), ("online", OnlineOptions)):
-        single = {f.name: out.pop(f.name) for f in dataclasses.fields(cls) if f.name in out}
-        if single:
-            out[group] = dataclasses.replace(out.get(group) or cls(), **single)
-    return out
-
-
-def checked_scale(value, nv: int, what: str) -> np.ndarray:
-    """``value`` as a new (nv,) float64 array of finite factors ≥ 0; ``what`` names it in the
-    error."""
-    out = np.array(value, dtype=np.float64)
-    if out.shape != (nv,) or not np.all(np.isfinite(out)) or np.any(out < 0):
-        raise InputError(f"{what} must be {nv} finite values >= 0, got {out.tolist()}")
-    return out

@@ -18,7 +18,8 @@ from ..files import write_text_atomic
 from ..gp import MultiOutputSparseGP, SparseGP
 from .basis import BASES
 from .dataset import FEATURE_MAPS, features
-from .residual import GPResidual, checked_scale
+from .joint_settings import checked_scale
+from .residual import GPResidual
 from .rigid_body_mean import RigidBodyMean
 
 __all__ = ["RESIDUAL_FORMAT", "load_residual", "save_residual"]
