@@ -15,10 +15,10 @@ __all__ = ["checked_scale", "gp_settings", "per_joint", "staggered"]
 
 def per_joint(name: str, value: dict | list[dict] | None, nv: int) -> list:
     """One entry per joint from a shared value or a per-joint list."""
-    per_joint = value if isinstance(value, list) else [value] * nv
-    if len(per_joint) != nv:
-        raise InputError(f"{name} has {len(per_joint)} entries for {nv} joints")
-    return per_joint
+    values = value if isinstance(value, list) else [value] * nv
+    if len(values) != nv:
+        raise InputError(f"{name} has {len(values)} entries for {nv} joints")
+    return values
 
 
 def staggered(online: OnlineOptions, j: int, nv: int) -> OnlineOptions:

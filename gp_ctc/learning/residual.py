@@ -311,7 +311,7 @@ class GPResidual:
         }
 
     @property
-    def n_activeper_joint(self) -> list[int]:
+    def n_active_per_joint(self) -> list[int]:
         """Current active-set size of each joint's GP."""
         sizes = []
         for gp in self.gps:
